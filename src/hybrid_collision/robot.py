@@ -1,0 +1,216 @@
+"""Load a robot (example-robot-data name or URDF/SRDF) and reduce it to its fixed base.
+
+Self-collision does not depend on the floating base, so everything here works on the
+fixed-base model: ``q`` and ``v`` are the actuated joints in Pinocchio's joint order.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from hybrid_collision.errors import RobotError
+from hybrid_collision.validation import as_finite_array
+
+#: Joint types the collision model and the code generator support (1 configuration = 1 velocity).
+SUPPORTED_JOINTS = {
+    "JointModelRX": "revolute",
+    "JointModelRY": "revolute",
+    "JointModelRZ": "revolute",
+    "JointModelRevoluteUnaligned": "revolute",
+    "JointModelPX": "prismatic",
+    "JointModelPY": "prismatic",
+    "JointModelPZ": "prismatic",
+    "JointModelPrismaticUnaligned": "prismatic",
+}
+
+
+def _did_you_mean(name: str, choices) -> str:
+    close = difflib.get_close_matches(name, list(choices), n=3)
+    return f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+
+
+@dataclass
+class Robot:
+    """A fixed-base robot: Pinocchio model, collision geometry model (SRDF pairs applied)."""
+
+    name: str
+    model: pin.Model
+    collision_model: pin.GeometryModel
+    full_nq: int
+    source: dict = field(default_factory=dict)
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [self.model.names[j] for j in range(1, self.model.njoints)]
+
+    @property
+    def lower_limits(self) -> np.ndarray:
+        return np.array(self.model.lowerPositionLimit)
+
+    @property
+    def upper_limits(self) -> np.ndarray:
+        return np.array(self.model.upperPositionLimit)
+
+    def actuated_q(self, q, name: str = "q") -> np.ndarray:
+        """Validate ``q`` (..., n) or (..., full nq) and return the actuated part (..., n)."""
+        arr = as_finite_array(q, name, (self.nq, self.full_nq))
+        if arr.shape[-1] != self.nq:
+            arr = arr[..., self.full_nq - self.nq :]
+        return arr
+
+    def joint_index(self, joint: str) -> int:
+        """Index in ``q`` of a named joint."""
+        if not self.model.existJointName(joint):
+            raise RobotError(
+                f"robot {self.name!r} has no joint {joint!r}."
+                f"{_did_you_mean(joint, self.joint_names)} Known joints: {', '.join(self.joint_names)}"
+            )
+        return self.model.joints[self.model.getJointId(joint)].idx_q
+
+    def body_names(self) -> list[str]:
+        """Link (body) frame names that carry at least one collision geometry."""
+        joints = {g.parentJoint for g in self.collision_model.geometryObjects}
+        return [
+            f.name
+            for f in self.model.frames
+            if f.type == pin.FrameType.BODY and f.parentJoint in joints
+        ]
+
+    def body_frame_id(self, body: str) -> int:
+        """Frame id of a link (body) name, e.g. ``FL_UPPER_LEG`` or ``base_link``."""
+        if not self.model.existFrame(body):
+            names = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
+            raise RobotError(
+                f"robot {self.name!r} has no link/frame {body!r}.{_did_you_mean(body, names)} "
+                "Use a link name from the URDF (see `hybrid-collision fit-capsules ROBOT`)."
+            )
+        return self.model.getFrameId(body)
+
+    def body_joint(self, body: str) -> int:
+        """The joint a body is rigidly attached to (0 = the fixed base)."""
+        return self.model.frames[self.body_frame_id(body)].parentJoint
+
+    def body_geometry_ids(self, body: str) -> list[int]:
+        """Every collision geometry rigidly attached to the same joint as ``body``."""
+        joint = self.body_joint(body)
+        ids = [i for i, g in enumerate(self.collision_model.geometryObjects) if g.parentJoint == joint]
+        if not ids:
+            raise RobotError(
+                f"body {body!r} of robot {self.name!r} carries no collision geometry "
+                f"(joint {self.model.names[joint]!r}); give an explicit capsule in the config"
+            )
+        return ids
+
+    def geometry_vertices(self, geometry_id: int) -> np.ndarray:
+        """Mesh vertices of one collision geometry, expressed in its parent *joint* frame (m)."""
+        obj = self.collision_model.geometryObjects[geometry_id]
+        geom = obj.geometry
+        if not hasattr(geom, "vertices"):
+            raise RobotError(
+                f"collision geometry {obj.name!r} is a {type(geom).__name__}, not a mesh; "
+                "give an explicit capsule for its body in the config"
+            )
+        local = np.asarray(geom.vertices(), dtype=float)
+        if local.size == 0:
+            raise RobotError(f"collision mesh of {obj.name!r} has no vertices (file {obj.meshPath!r})")
+        rot, trans = obj.placement.rotation, obj.placement.translation
+        return local @ rot.T + trans
+
+    def body_vertices(self, body: str) -> np.ndarray:
+        """All collision-mesh vertices of a body (every geometry on its joint), in the body's
+        link frame, stacked (N, 3)."""
+        in_joint = np.vstack([self.geometry_vertices(i) for i in self.body_geometry_ids(body)])
+        placement = self.model.frames[self.body_frame_id(body)].placement  # link in joint frame
+        return (in_joint - placement.translation) @ placement.rotation
+
+
+def _check_joints(model: pin.Model, name: str) -> None:
+    for j in range(1, model.njoints):
+        kind = model.joints[j].shortname()
+        if kind not in SUPPORTED_JOINTS:
+            raise RobotError(
+                f"joint {model.names[j]!r} of robot {name!r} is a {kind}: only revolute and "
+                "prismatic joints (1 DoF, bounded) are supported. Lock it (fix it in the URDF) "
+                "or replace it with a supported joint."
+            )
+
+
+def _fixed_base(model: pin.Model, geom: pin.GeometryModel, name: str) -> tuple[pin.Model, pin.GeometryModel]:
+    """Remove a free-flyer root joint (if any), keep the geometry and its collision pairs."""
+    roots = [j for j in range(1, model.njoints) if model.parents[j] == 0]
+    floating = [j for j in roots if model.joints[j].shortname() in ("JointModelFreeFlyer", "JointModelPlanar")]
+    if not floating:
+        return model, geom
+    reduced, reduced_geom = pin.buildReducedModel(model, geom, floating, pin.neutral(model))
+    return reduced, reduced_geom
+
+
+def _from_example_robot_data(name: str) -> tuple[pin.Model, pin.GeometryModel, dict]:
+    import example_robot_data as erd
+
+    try:
+        wrapper = erd.load(name)
+    except ValueError as exc:
+        known = list(getattr(erd.robots_loader, "ROBOTS", {}).keys())
+        raise RobotError(
+            f"unknown robot {name!r}.{_did_you_mean(name, known)} Use an example-robot-data name "
+            f"(e.g. solo12, talos, panda, ur5) or load_robot(urdf=..., srdf=...). ({exc})"
+        ) from None
+    return wrapper.model, wrapper.collision_model, {"example_robot_data": name}
+
+
+def _from_urdf(urdf, srdf, package_dirs) -> tuple[pin.Model, pin.GeometryModel, dict]:
+    urdf = Path(urdf)
+    if not urdf.is_file():
+        raise RobotError(f"URDF file not found: {str(urdf)!r}; check the path")
+    dirs = [str(Path(p)) for p in (package_dirs or [])] or [str(urdf.parent)]
+    for d in dirs:
+        if not Path(d).is_dir():
+            raise RobotError(f"package directory not found: {d!r}; check package_dirs")
+    try:
+        model = pin.buildModelFromUrdf(str(urdf))
+        geom = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.COLLISION, package_dirs=dirs)
+    except (RuntimeError, ValueError) as exc:
+        raise RobotError(
+            f"could not load URDF {str(urdf)!r} (a mesh missing or package_dirs wrong?): {exc}"
+        ) from None
+    geom.addAllCollisionPairs()
+    source = {"urdf": str(urdf), "package_dirs": dirs}
+    if srdf is not None:
+        srdf = Path(srdf)
+        if not srdf.is_file():
+            raise RobotError(f"SRDF file not found: {str(srdf)!r}; check the path")
+        try:
+            pin.removeCollisionPairs(model, geom, str(srdf))
+        except (RuntimeError, ValueError) as exc:
+            raise RobotError(f"could not read SRDF {str(srdf)!r}: {exc}") from None
+        source["srdf"] = str(srdf)
+    return model, geom, source
+
+
+def load_robot(name: str | None = None, *, urdf=None, srdf=None, package_dirs=None) -> Robot:
+    """Load a robot by example-robot-data name, or from a URDF (+ optional SRDF, package dirs).
+
+    The result is the fixed-base robot: a free-flyer root joint is removed.
+    """
+    if (name is None) == (urdf is None):
+        raise RobotError("give either a robot name (e.g. 'solo12') or urdf=PATH, not both or neither")
+    if name is not None:
+        model, geom, source = _from_example_robot_data(name)
+        label = name
+    else:
+        model, geom, source = _from_urdf(urdf, srdf, package_dirs)
+        label = Path(urdf).stem
+    full_nq = model.nq
+    fixed, fixed_geom = _fixed_base(model, geom, label)
+    _check_joints(fixed, label)
+    return Robot(name=label, model=fixed, collision_model=fixed_geom, full_nq=full_nq, source=source)

@@ -1,0 +1,27 @@
+"""Checks on numeric input shared by every public function."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hybrid_collision.errors import InputError
+
+
+def as_finite_array(x, name: str, last_dim: int | tuple[int, ...] | None = None) -> np.ndarray:
+    """``x`` as a float64 array with a last axis of ``last_dim`` (one of, if a tuple), all finite."""
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a numeric array, got {type(x).__name__}: {exc}") from None
+    if last_dim is not None:
+        allowed = (last_dim,) if isinstance(last_dim, int) else tuple(last_dim)
+        if arr.ndim == 0 or arr.shape[-1] not in allowed:
+            want = " or ".join(str(a) for a in allowed)
+            raise InputError(
+                f"{name} must have shape (..., {want}), got {arr.shape}; "
+                f"pass one configuration per row"
+            )
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise InputError(f"{name} contains a non-finite value (NaN or inf) at index {tuple(bad)}")
+    return arr
