@@ -1,0 +1,415 @@
+"""Robot collision config (TOML) → validated dataclasses (DESIGN §7).
+
+Unknown keys are errors. Paths in a config file are relative to that file.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from hybrid_collision.errors import ConfigError
+
+CONFIG_FORMAT_VERSION = 1
+
+#: Controller defaults (paper §V-B): legs ke 60 N/m, kv 0, d0 0.05 m; shoulders (their simulation)
+#: d0 0.2 rad, ke 20 N·m/rad.
+CAPSULE_DEFAULTS = {"d0": 0.05, "ke": 60.0, "kv": 0.0}
+JOINT_SPACE_DEFAULTS = {"d0": 0.2, "ke": 20.0, "kv": 0.0}
+
+
+@dataclass(frozen=True)
+class RobotSource:
+    """Where the robot comes from: an example-robot-data name, or URDF (+ SRDF, package dirs)."""
+
+    example_robot_data: str | None = None
+    urdf: str | None = None
+    srdf: str | None = None
+    package_dirs: tuple[str, ...] = ()
+
+    def load(self):
+        from hybrid_collision.robot import load_robot
+
+        if self.example_robot_data is not None:
+            return load_robot(self.example_robot_data)
+        return load_robot(urdf=self.urdf, srdf=self.srdf, package_dirs=list(self.package_dirs) or None)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Safety-controller parameters of one pair (eq. 9): threshold d0, stiffness ke, damping kv."""
+
+    d0: float
+    ke: float
+    kv: float
+
+
+@dataclass(frozen=True)
+class ExplicitCapsule:
+    """A capsule given in the config: segment endpoints in the body's link frame, radius (m)."""
+
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class CapsulePairConfig:
+    """A far pair modelled by two capsules."""
+
+    body_a: str
+    body_b: str
+    gains: Gains
+
+    @property
+    def name(self) -> str:
+        return f"{self.body_a}:{self.body_b}"
+
+
+@dataclass(frozen=True)
+class ApproximatorConfig:
+    """Which approximator fits the joint-space distance of a pair, and its options."""
+
+    method: str = "mlp"
+    options: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class JointSpacePairConfig:
+    """A close pair modelled by a learned joint-space distance (paper §III)."""
+
+    name: str
+    bodies_a: tuple[str, ...]
+    bodies_b: tuple[str, ...]
+    joints: tuple[str, ...]
+    box: tuple[tuple[float, float], ...]
+    q_rest: dict
+    n_random: int
+    n_surface: int
+    grid: int
+    tolerance: float
+    approximator: ApproximatorConfig
+    gains: Gains
+    mirror_of: str | None = None
+    mirror_signs: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class CollisionConfig:
+    """A whole robot collision config."""
+
+    name: str
+    robot: RobotSource
+    capsule_pairs: tuple[CapsulePairConfig, ...]
+    joint_space_pairs: tuple[JointSpacePairConfig, ...]
+    capsules: dict
+    torque_limit: float | None
+    path: str | None = None
+
+    @property
+    def pair_names(self) -> list[str]:
+        return [p.name for p in self.capsule_pairs] + [p.name for p in self.joint_space_pairs]
+
+    def joint_space_pair(self, name: str) -> JointSpacePairConfig:
+        for pair in self.joint_space_pairs:
+            if pair.name == name:
+                return pair
+        known = ", ".join(p.name for p in self.joint_space_pairs) or "(none)"
+        raise ConfigError(f"config {self.name!r} has no joint-space pair {name!r}; known: {known}")
+
+
+# ----------------------------------------------------------------------------------------------
+# parsing helpers
+
+
+def _reject_unknown(table: dict, known: set[str], where: str) -> None:
+    unknown = sorted(set(table) - known)
+    if unknown:
+        raise ConfigError(
+            f"unknown key(s) {', '.join(repr(k) for k in unknown)} in {where}; "
+            f"allowed keys: {', '.join(sorted(known))}"
+        )
+
+
+def _get(table: dict, key: str, kind, where: str, default=None, required: bool = False):
+    if key not in table:
+        if required:
+            raise ConfigError(f"missing required key {key!r} in {where}")
+        return default
+    value = table[key]
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if not isinstance(value, kinds) or (isinstance(value, bool) and bool not in kinds):
+        names = " or ".join(k.__name__ for k in kinds)
+        raise ConfigError(f"{where}.{key} must be {names}, got {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(f"{where}.{key} must be finite, got {value!r}")
+    return value
+
+
+def _vector(value, n: int, where: str) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != n or not all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value
+    ):
+        raise ConfigError(f"{where} must be a list of {n} finite numbers, got {value!r}")
+    return tuple(float(x) for x in value)
+
+
+def _gains(table: dict, defaults: dict, where: str) -> Gains:
+    values = {k: _get(table, k, float, where, default=v) for k, v in defaults.items()}
+    if values["ke"] < 0 or values["kv"] < 0:
+        raise ConfigError(f"{where}: ke and kv must be ≥ 0, got ke={values['ke']}, kv={values['kv']}")
+    return Gains(**values)
+
+
+def _robot_source(table: dict, base: Path | None) -> RobotSource:
+    where = "[robot]"
+    _reject_unknown(table, {"example_robot_data", "urdf", "srdf", "package_dirs"}, where)
+    erd = _get(table, "example_robot_data", str, where)
+    urdf = _get(table, "urdf", str, where)
+    if (erd is None) == (urdf is None):
+        raise ConfigError("[robot] needs exactly one of example_robot_data = NAME or urdf = PATH")
+
+    def resolve(p: str | None) -> str | None:
+        if p is None:
+            return None
+        path = Path(p)
+        return str(path if path.is_absolute() or base is None else base / path)
+
+    dirs = _get(table, "package_dirs", list, where, default=[])
+    if not all(isinstance(d, str) for d in dirs):
+        raise ConfigError(f"[robot].package_dirs must be a list of paths, got {dirs!r}")
+    return RobotSource(
+        example_robot_data=erd,
+        urdf=resolve(urdf),
+        srdf=resolve(_get(table, "srdf", str, where)),
+        package_dirs=tuple(resolve(d) for d in dirs),
+    )
+
+
+def _capsule_pairs(items: list, defaults: Gains) -> tuple[CapsulePairConfig, ...]:
+    pairs = []
+    for i, item in enumerate(items):
+        where = f"[[capsule_pairs]] #{i + 1}"
+        if not isinstance(item, dict):
+            raise ConfigError(f"{where} must be a table with keys a, b")
+        _reject_unknown(item, {"a", "b", "d0", "ke", "kv"}, where)
+        a = _get(item, "a", str, where, required=True)
+        b = _get(item, "b", str, where, required=True)
+        if a == b:
+            raise ConfigError(f"{where}: a body cannot collide with itself ({a!r})")
+        pairs.append(CapsulePairConfig(a, b, _gains(item, vars(defaults), where)))
+    return tuple(pairs)
+
+
+def _explicit_capsules(table: dict) -> dict[str, ExplicitCapsule]:
+    out = {}
+    for body, item in table.items():
+        where = f"[capsules.{body}]"
+        if not isinstance(item, dict):
+            raise ConfigError(f"{where} must be a table with keys a, b, radius")
+        _reject_unknown(item, {"a", "b", "radius"}, where)
+        radius = _get(item, "radius", float, where, required=True)
+        if radius < 0:
+            raise ConfigError(f"{where}.radius must be ≥ 0, got {radius}")
+        out[body] = ExplicitCapsule(
+            _vector(_get(item, "a", list, where, required=True), 3, f"{where}.a"),
+            _vector(_get(item, "b", list, where, required=True), 3, f"{where}.b"),
+            radius,
+        )
+    return out
+
+
+_JOINT_SPACE_KEYS = {
+    "name", "bodies_a", "bodies_b", "joints", "box", "q_rest", "n_random", "n_surface", "grid",
+    "tolerance", "approximator", "d0", "ke", "kv", "mirror_of", "mirror_signs",
+}
+
+
+def _names(item: dict, key: str, where: str) -> tuple[str, ...]:
+    value = _get(item, key, list, where, required=True)
+    if not value or not all(isinstance(v, str) for v in value):
+        raise ConfigError(f"{where}.{key} must be a non-empty list of names, got {value!r}")
+    return tuple(value)
+
+
+def _joint_space_pairs(items: list, defaults: Gains) -> tuple[JointSpacePairConfig, ...]:
+    pairs = []
+    for i, item in enumerate(items):
+        where = f"[[joint_space_pairs]] #{i + 1}"
+        if not isinstance(item, dict):
+            raise ConfigError(f"{where} must be a table")
+        _reject_unknown(item, _JOINT_SPACE_KEYS, where)
+        bodies_a = _names(item, "bodies_a", where)
+        bodies_b = _names(item, "bodies_b", where)
+        joints = _names(item, "joints", where)
+        if len(joints) not in (2, 3):
+            raise ConfigError(f"{where}.joints must name 2 or 3 joints (the subspace qR), got {list(joints)}")
+        name = _get(item, "name", str, where, default=f"{'+'.join(bodies_a)}:{'+'.join(bodies_b)}")
+        box_raw = _get(item, "box", list, where, default=[[-math.pi, math.pi]] * len(joints))
+        if len(box_raw) != len(joints):
+            raise ConfigError(f"{where}.box needs one [low, high] per joint ({len(joints)}), got {box_raw!r}")
+        box = tuple(_vector(b, 2, f"{where}.box[{j}]") for j, b in enumerate(box_raw))
+        for j, (lo, hi) in enumerate(box):
+            if not lo < hi:
+                raise ConfigError(f"{where}.box[{j}] must have low < high, got {[lo, hi]}")
+        q_rest = _get(item, "q_rest", dict, where, default={})
+        for joint, value in q_rest.items():
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise ConfigError(f"{where}.q_rest.{joint} must be a finite number, got {value!r}")
+        approx_table = _get(item, "approximator", dict, where, default={})
+        approx_table = dict(approx_table)
+        method = approx_table.pop("method", "mlp")
+        if method not in ("mlp", "svr", "fourier"):
+            raise ConfigError(f"{where}.approximator.method must be mlp, svr or fourier, got {method!r}")
+        mirror_of = _get(item, "mirror_of", str, where)
+        signs = _get(item, "mirror_signs", list, where, default=[])
+        if mirror_of is not None and len(signs) != len(joints):
+            raise ConfigError(f"{where}: mirror_of needs mirror_signs with one ±1 per joint")
+        if any(s not in (1, -1) for s in signs):
+            raise ConfigError(f"{where}.mirror_signs must be a list of 1 or -1, got {signs!r}")
+        n_random = _get(item, "n_random", int, where, default=20_000)
+        n_surface = _get(item, "n_surface", int, where, default=4_000)
+        grid = _get(item, "grid", int, where, default=200 if len(joints) == 2 else 100)
+        for key, value in (("n_random", n_random), ("n_surface", n_surface), ("grid", grid)):
+            if value <= 0:
+                raise ConfigError(f"{where}.{key} must be a positive integer, got {value}")
+        tolerance = _get(item, "tolerance", float, where, default=1e-3)
+        if tolerance <= 0:
+            raise ConfigError(f"{where}.tolerance must be > 0 (radians), got {tolerance}")
+        pairs.append(
+            JointSpacePairConfig(
+                name=name,
+                bodies_a=bodies_a,
+                bodies_b=bodies_b,
+                joints=joints,
+                box=box,
+                q_rest={k: float(v) for k, v in q_rest.items()},
+                n_random=n_random,
+                n_surface=n_surface,
+                grid=grid,
+                tolerance=tolerance,
+                approximator=ApproximatorConfig(method, approx_table),
+                gains=_gains(item, vars(defaults), where),
+                mirror_of=mirror_of,
+                mirror_signs=tuple(float(s) for s in signs),
+            )
+        )
+    names = [p.name for p in pairs]
+    for p in pairs:
+        if p.mirror_of is not None and p.mirror_of not in names:
+            raise ConfigError(f"joint-space pair {p.name!r}: mirror_of {p.mirror_of!r} is not a pair of this config")
+    return tuple(pairs)
+
+
+def parse_config(data: dict, *, base: Path | None = None, path: str | None = None) -> CollisionConfig:
+    """Validate a parsed TOML document into a :class:`CollisionConfig`."""
+    _reject_unknown(
+        data,
+        {"format_version", "name", "robot", "controller", "capsule_pairs", "capsules", "joint_space_pairs"},
+        "the config's top level",
+    )
+    version = _get(data, "format_version", int, "config", default=CONFIG_FORMAT_VERSION)
+    if version != CONFIG_FORMAT_VERSION:
+        raise ConfigError(
+            f"config format_version {version} is not supported (this is version {CONFIG_FORMAT_VERSION})"
+        )
+    name = _get(data, "name", str, "config", required=True)
+    robot = _robot_source(_get(data, "robot", dict, "config", required=True), base)
+    controller = _get(data, "controller", dict, "config", default={})
+    _reject_unknown(controller, {"torque_limit", "capsule", "joint_space"}, "[controller]")
+    capsule_defaults = _get(controller, "capsule", dict, "[controller]", default={})
+    joint_defaults = _get(controller, "joint_space", dict, "[controller]", default={})
+    _reject_unknown(capsule_defaults, set(CAPSULE_DEFAULTS), "[controller.capsule]")
+    _reject_unknown(joint_defaults, set(JOINT_SPACE_DEFAULTS), "[controller.joint_space]")
+    torque_limit = _get(controller, "torque_limit", float, "[controller]")
+    if torque_limit is not None and torque_limit <= 0:
+        raise ConfigError(f"[controller].torque_limit must be > 0 (N·m), got {torque_limit}")
+    capsule_pairs = _capsule_pairs(
+        _get(data, "capsule_pairs", list, "config", default=[]),
+        _gains(capsule_defaults, CAPSULE_DEFAULTS, "[controller.capsule]"),
+    )
+    joint_pairs = _joint_space_pairs(
+        _get(data, "joint_space_pairs", list, "config", default=[]),
+        _gains(joint_defaults, JOINT_SPACE_DEFAULTS, "[controller.joint_space]"),
+    )
+    names = [p.name for p in capsule_pairs] + [p.name for p in joint_pairs]
+    duplicated = sorted({n for n in names if names.count(n) > 1})
+    if duplicated:
+        raise ConfigError(f"pair(s) listed twice: {', '.join(duplicated)}")
+    if not names:
+        raise ConfigError("the config lists no pair: add [[capsule_pairs]] or [[joint_space_pairs]]")
+    return CollisionConfig(
+        name=name,
+        robot=robot,
+        capsule_pairs=capsule_pairs,
+        joint_space_pairs=joint_pairs,
+        capsules=_explicit_capsules(_get(data, "capsules", dict, "config", default={})),
+        torque_limit=torque_limit,
+        path=path,
+    )
+
+
+def builtin_configs() -> list[str]:
+    """Names of the built-in robot configs."""
+    folder = resources.files("hybrid_collision") / "robots"
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_config(name_or_path) -> CollisionConfig:
+    """Load a built-in config by name (``solo12``, ``talos``, …) or a TOML file by path."""
+    text_source = str(name_or_path)
+    path = Path(text_source)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ConfigError(f"config file not found: {text_source!r}")
+        text, base = path.read_text(), path.resolve().parent
+    else:
+        if text_source not in builtin_configs():
+            raise ConfigError(
+                f"unknown robot config {text_source!r}: built-ins are {', '.join(builtin_configs())}, "
+                "or give the path to a .toml file"
+            )
+        text = (resources.files("hybrid_collision") / "robots" / f"{text_source}.toml").read_text()
+        base = None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config {text_source!r} is not valid TOML: {exc}") from None
+    return parse_config(data, base=base, path=str(path) if base is not None else None)
+
+
+def validate_against_robot(config: CollisionConfig, robot) -> None:
+    """Check every body and joint named in the config exists on the robot (clear errors)."""
+    from hybrid_collision.errors import RobotError
+
+    def check_body(body: str, where: str) -> None:
+        try:
+            robot.body_frame_id(body)
+        except RobotError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+
+    for pair in config.capsule_pairs:
+        check_body(pair.body_a, f"capsule pair {pair.name!r}")
+        check_body(pair.body_b, f"capsule pair {pair.name!r}")
+    for body in config.capsules:
+        check_body(body, f"[capsules.{body}]")
+    for pair in config.joint_space_pairs:
+        for body in pair.bodies_a + pair.bodies_b:
+            check_body(body, f"joint-space pair {pair.name!r}")
+        for joint in list(pair.joints) + list(pair.q_rest):
+            try:
+                robot.joint_index(joint)
+            except RobotError as exc:
+                raise ConfigError(f"joint-space pair {pair.name!r}: {exc}") from None
+
+
+def box_array(pair: JointSpacePairConfig) -> np.ndarray:
+    """The sampling box of a joint-space pair as a (k, 2) array."""
+    return np.array(pair.box, dtype=float)
