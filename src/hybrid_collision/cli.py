@@ -62,7 +62,7 @@ def cmd_robots(args) -> int:
 
 
 def cmd_fit_capsules(args) -> int:
-    from hybrid_collision.capsules.report import capsule_report
+    from hybrid_collision.capsules.bodies import capsule_report
     from hybrid_collision.config import load_config
 
     rows = capsule_report(load_config(args.robot))
