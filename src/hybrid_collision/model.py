@@ -1,0 +1,281 @@
+"""The hybrid collision model: capsule pairs + learned joint-space pairs, one distance and one
+Jacobian row per pair (DESIGN §1, §5)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from hybrid_collision.capsules.capsule import Capsule
+from hybrid_collision.capsules.model import CapsuleModel, CapsulePair
+from hybrid_collision.config import RobotSource
+from hybrid_collision.errors import HybridCollisionError, ModelFileError
+from hybrid_collision.result import CollisionResult
+
+MODEL_FORMAT = "hybrid-collision/model"
+MODEL_FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class PairGains:
+    """Per-pair safety-controller parameters (eq. 9), arrays (P,) in the pair order."""
+
+    d0: np.ndarray
+    ke: np.ndarray
+    kv: np.ndarray
+
+
+@dataclass
+class LearnedPair:
+    """A close pair whose distance is a learned function of a few joints (paper §III).
+
+    ``signs`` maps this pair's joints onto the approximator's (mirror symmetry between legs):
+    ``d(q) = f(signs · q[indices])`` and ``∂d/∂q[indices] = signs · ∇f``.
+    """
+
+    name: str
+    joints: tuple[str, ...]
+    indices: np.ndarray
+    signs: np.ndarray
+    approximator: object
+    source: str  # name of the pair the approximator was trained on (itself unless mirrored)
+
+
+class HybridCollisionModel:
+    """All pairs of a robot. ``evaluate(q)`` → distances (..., P), Jacobians (..., P, n)."""
+
+    def __init__(
+        self,
+        name: str,
+        robot,
+        robot_source: RobotSource,
+        capsule_pairs: list[CapsulePair],
+        capsules: dict[str, Capsule],
+        learned_pairs: list[LearnedPair],
+        gains: PairGains,
+        torque_limit: float | None = None,
+        info: dict | None = None,
+    ):
+        self.name = name
+        self.robot = robot
+        self.robot_source = robot_source
+        self.capsule_model = CapsuleModel(robot, capsule_pairs, capsules) if capsule_pairs else None
+        self.capsule_pairs = list(capsule_pairs)
+        self.capsules = dict(capsules)
+        self.learned_pairs = list(learned_pairs)
+        self.gains = gains
+        self.torque_limit = torque_limit
+        self.info = dict(info or {})
+        for k, value in vars(gains).items():
+            if np.shape(value) != (len(self.pair_names),):
+                raise HybridCollisionError(f"gains.{k} must have one value per pair ({len(self.pair_names)})")
+
+    # -- description -------------------------------------------------------------------------
+    @property
+    def nq(self) -> int:
+        return self.robot.nq
+
+    @property
+    def pair_names(self) -> list[str]:
+        return [p.name for p in self.capsule_pairs] + [p.name for p in self.learned_pairs]
+
+    @property
+    def units(self) -> list[str]:
+        return ["m"] * len(self.capsule_pairs) + ["rad"] * len(self.learned_pairs)
+
+    @property
+    def joint_names(self) -> list[str]:
+        return self.robot.joint_names
+
+    def robot_q(self, q, name: str = "q") -> np.ndarray:
+        """Validate ``q`` (..., n) or a floating-base (..., nq) and return the actuated part."""
+        return self.robot.actuated_q(q, name)
+
+    def __repr__(self) -> str:
+        return (f"HybridCollisionModel({self.name!r}: {len(self.capsule_pairs)} capsule pairs, "
+                f"{len(self.learned_pairs)} learned pairs, n={self.nq})")
+
+    # -- evaluation --------------------------------------------------------------------------
+    def evaluate(self, q, jacobians: bool = True) -> CollisionResult:
+        """Distances (..., P) and Jacobians (..., P, n) w.r.t. the joint velocities at ``q``.
+
+        Capsule rows are in metres (eq. 2–3); learned rows in radians (eq. 7 approximated),
+        zero outside the pair's joints.
+        """
+        q = self.robot_q(q)
+        batch = q.shape[:-1]
+        parts_d, parts_j = [], []
+        if self.capsule_model is not None:
+            caps = self.capsule_model.evaluate(q, jacobians=jacobians)
+            parts_d.append(caps.distances)
+            parts_j.append(caps.jacobians)
+        for pair in self.learned_pairs:
+            q_r = q[..., pair.indices] * pair.signs
+            d = pair.approximator.predict(q_r)
+            row = np.zeros(batch + (self.nq,))
+            if jacobians:
+                row[..., pair.indices] = pair.approximator.gradient(q_r) * pair.signs
+            parts_d.append(np.asarray(d)[..., None])
+            parts_j.append(row[..., None, :])
+        return CollisionResult(
+            distances=np.concatenate(parts_d, axis=-1),
+            jacobians=np.concatenate(parts_j, axis=-2),
+            pair_names=self.pair_names,
+            units=self.units,
+        )
+
+    # -- persistence -------------------------------------------------------------------------
+    def _state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        arrays: dict[str, np.ndarray] = {
+            "gains_d0": np.asarray(self.gains.d0, float),
+            "gains_ke": np.asarray(self.gains.ke, float),
+            "gains_kv": np.asarray(self.gains.kv, float),
+        }
+        trained: dict[str, int] = {}
+        approximators = []
+        learned = []
+        for pair in self.learned_pairs:
+            key = id(pair.approximator)
+            if key not in trained:
+                trained[key] = len(approximators)
+                approx_meta, approx_arrays = pair.approximator.to_state()
+                for array_name, value in approx_arrays.items():
+                    arrays[f"approx{trained[key]}/{array_name}"] = np.asarray(value)
+                approximators.append(approx_meta)
+            learned.append({
+                "name": pair.name, "joints": list(pair.joints), "signs": pair.signs.tolist(),
+                "approximator": trained[key], "source": pair.source,
+            })
+        meta = {
+            "format": MODEL_FORMAT,
+            "format_version": MODEL_FORMAT_VERSION,
+            "name": self.name,
+            "robot": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(self.robot_source).items()},
+            "joint_names": self.joint_names,
+            "capsule_pairs": [[p.body_a, p.body_b] for p in self.capsule_pairs],
+            "capsules": {body: c.to_dict() for body, c in self.capsules.items()},
+            "learned_pairs": learned,
+            "approximators": approximators,
+            "torque_limit": self.torque_limit,
+            "info": self.info,
+        }
+        return meta, arrays
+
+    def save(self, path) -> Path:
+        """Write the whole model to one ``.npz`` (no pickle; JSON meta with format version and a
+        SHA-256 over meta and arrays so that tampering or truncation is detected on load)."""
+        meta, arrays = self._state()
+        meta["sha256"] = _digest(meta, arrays)
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
+        os.close(fd)
+        try:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, meta=np.array(json.dumps(meta, allow_nan=False)), **arrays)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        return path
+
+
+def _digest(meta: dict, arrays: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    h.update(json.dumps({k: v for k, v in meta.items() if k != "sha256"}, sort_keys=True).encode())
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def builtin_models() -> list[str]:
+    folder = resources.files("hybrid_collision") / "robots"
+    return sorted(p.name[: -len("_model.npz")] for p in folder.iterdir() if p.name.endswith("_model.npz"))
+
+
+def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
+    where = f"model file {str(path)!r}"
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    except FileNotFoundError:
+        raise ModelFileError(f"{where} not found") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise ModelFileError(f"{where} is corrupt or not a model file ({exc}); rebuild it with "
+                             "`hybrid-collision build ROBOT -o FILE`") from None
+    if "meta" not in arrays:
+        raise ModelFileError(f"{where} has no 'meta' entry: not a hybrid-collision model")
+    try:
+        meta = json.loads(str(arrays.pop("meta")))
+    except (json.JSONDecodeError, TypeError) as exc:
+        raise ModelFileError(f"{where}: unreadable metadata ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
+        raise ModelFileError(f"{where} is not a hybrid-collision model (format {meta.get('format')!r})")
+    if meta.get("format_version") != MODEL_FORMAT_VERSION:
+        raise ModelFileError(
+            f"{where} has format version {meta.get('format_version')!r}; this version reads "
+            f"{MODEL_FORMAT_VERSION}: rebuild the model with this version"
+        )
+    if meta.get("sha256") != _digest(meta, arrays):
+        raise ModelFileError(f"{where} failed its checksum: it was modified or damaged; rebuild it")
+    return meta, arrays
+
+
+def load_model(name_or_path) -> HybridCollisionModel:
+    """A shipped built-in model by name (e.g. ``"solo12"``) or a model file written by ``save``."""
+    from hybrid_collision.approximators.io import approximator_from_state
+
+    text = str(name_or_path)
+    if text in builtin_models():
+        path = Path(str(resources.files("hybrid_collision") / "robots" / f"{text}_model.npz"))
+    else:
+        path = Path(text)
+        if not path.exists():
+            raise ModelFileError(
+                f"no model {text!r}: not a built-in model ({', '.join(builtin_models()) or 'none'}) "
+                "and no such file; build one with `hybrid-collision build ROBOT -o FILE`"
+            )
+    meta, arrays = _read(path)
+    where = f"model file {str(path)!r}"
+    try:
+        source = RobotSource(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in meta["robot"].items()})
+        robot = source.load()
+        if robot.joint_names != meta["joint_names"]:
+            raise ModelFileError(f"{where} was built for joints {meta['joint_names']}, the robot has "
+                                 f"{robot.joint_names}: incompatible robot model")
+        approximators = []
+        for i, approx_meta in enumerate(meta["approximators"]):
+            prefix = f"approx{i}/"
+            sub = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
+            approximators.append(approximator_from_state(approx_meta, sub, where))
+        learned = [
+            LearnedPair(
+                name=p["name"], joints=tuple(p["joints"]),
+                indices=np.array([robot.joint_index(j) for j in p["joints"]], dtype=int),
+                signs=np.array(p["signs"], dtype=float), approximator=approximators[p["approximator"]],
+                source=p["source"],
+            )
+            for p in meta["learned_pairs"]
+        ]
+        return HybridCollisionModel(
+            name=meta["name"], robot=robot, robot_source=source,
+            capsule_pairs=[CapsulePair(a, b) for a, b in meta["capsule_pairs"]],
+            capsules={body: Capsule.from_dict(c) for body, c in meta["capsules"].items()},
+            learned_pairs=learned,
+            gains=PairGains(arrays["gains_d0"], arrays["gains_ke"], arrays["gains_kv"]),
+            torque_limit=meta["torque_limit"], info=meta.get("info", {}),
+        )
+    except ModelFileError:
+        raise
+    except (KeyError, TypeError, IndexError, ValueError) as exc:
+        raise ModelFileError(f"{where} is inconsistent ({type(exc).__name__}: {exc}); rebuild it") from None
