@@ -1,0 +1,621 @@
+"""ANSI-C (C89) emitter: CasADi SX functions → one ``.c`` + one ``.h`` with a clean API (DESIGN §8).
+
+The C is written here from each function's SX algorithm (``Function.instruction_*``) rather than
+by CasADi's ``CodeGenerator``: one static function of straight-line code per CasADi function, the
+CSE of the SX graph kept, outputs written densely and row-major, structural zeros written once,
+no CasADi calling convention, no ``casadi_int``, nothing outside C89 + ``<math.h>``. Around
+each static function: a public wrapper that rejects non-finite input (return code, outputs
+zeroed) and a batched wrapper that loops in C.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from hybrid_collision.codegen.naming import c_identifier, c_prefix, c_string
+from hybrid_collision.errors import ConfigError
+
+#: Version of the generated API and of the JSON sidecar describing it.
+FORMAT_VERSION = 1
+PRECISIONS = ("double", "float")
+_RESERVED_FUNCTIONS = frozenset({"pair_names", "model_name", "real"})
+
+
+@dataclass(frozen=True)
+class ArgSpec:
+    """One input or output of a generated function: C parameter name and (rows, cols) shape;
+    stored row-major, ``size = rows * cols``."""
+
+    name: str
+    shape: tuple[int, int]
+
+    @property
+    def size(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+
+@dataclass(frozen=True)
+class FunctionSpec:
+    """A generated C function ``int <p>_<name>(inputs..., outputs...)`` (+ ``<p>_<name>_batch``)."""
+
+    name: str
+    inputs: tuple[ArgSpec, ...]
+    outputs: tuple[ArgSpec, ...]
+    n_instructions: int
+    n_operations: int
+    output_nnz: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class GeneratedCode:
+    """What :func:`emit_c` wrote: paths, the C prefix and the functions' signatures."""
+
+    name: str
+    prefix: str
+    precision: str
+    nq: int
+    pair_names: tuple[str, ...]
+    functions: tuple[FunctionSpec, ...]
+    c_path: Path
+    h_path: Path
+    meta_path: Path
+    source_sha256: str = field(default="")
+
+    def function(self, name: str) -> FunctionSpec:
+        for f in self.functions:
+            if f.name == name:
+                return f
+        raise ConfigError(f"no generated function {name!r}; have {[f.name for f in self.functions]}")
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        for key in ("c_path", "h_path", "meta_path"):
+            d[key] = Path(d[key]).name
+        d["format"] = "hybrid-collision-c"
+        d["format_version"] = FORMAT_VERSION
+        return d
+
+    @classmethod
+    def from_json(cls, meta_path: str | Path) -> GeneratedCode:
+        from hybrid_collision.errors import ModelFileError
+
+        meta_path = Path(meta_path)
+        try:
+            d = json.loads(meta_path.read_text(encoding="utf-8"))
+            if d.get("format") != "hybrid-collision-c" or d.get("format_version") != FORMAT_VERSION:
+                raise ModelFileError(
+                    f"{str(meta_path)!r} is not a hybrid-collision C build description of format "
+                    f"version {FORMAT_VERSION}; regenerate the code"
+                )
+            funcs = tuple(
+                FunctionSpec(
+                    name=f["name"],
+                    inputs=tuple(ArgSpec(a["name"], tuple(a["shape"])) for a in f["inputs"]),
+                    outputs=tuple(ArgSpec(a["name"], tuple(a["shape"])) for a in f["outputs"]),
+                    n_instructions=int(f["n_instructions"]),
+                    n_operations=int(f["n_operations"]),
+                    output_nnz=tuple(int(n) for n in f["output_nnz"]),
+                )
+                for f in d["functions"]
+            )
+            folder = meta_path.parent
+            return cls(
+                name=str(d["name"]),
+                prefix=c_identifier(d["prefix"], "prefix"),
+                precision=str(d["precision"]),
+                nq=int(d["nq"]),
+                pair_names=tuple(str(p) for p in d["pair_names"]),
+                functions=funcs,
+                c_path=folder / Path(d["c_path"]).name,
+                h_path=folder / Path(d["h_path"]).name,
+                meta_path=meta_path,
+                source_sha256=str(d.get("source_sha256", "")),
+            )
+        except ModelFileError:
+            raise
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ModelFileError(f"cannot read C build description {str(meta_path)!r}: {exc}") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# math of the generated code
+
+
+class _Math:
+    """Maps CasADi operations to C89 expressions; records the helpers it needed."""
+
+    def __init__(self, precision: str) -> None:
+        self.real = "float" if precision == "float" else "double"
+        self.used: set[str] = set()
+        self.needs_math_h = False
+
+    def literal(self, value: float) -> str:
+        if self.real == "float":
+            v32 = np.float32(value)
+            if not np.isfinite(v32):
+                raise ConfigError(f"constant {value!r} of the model is not representable as a float")
+            text = str(v32)
+            if "." not in text and "e" not in text:
+                text += ".0"
+            return text + "f"
+        if not np.isfinite(value):
+            raise ConfigError(f"the model contains a non-finite constant ({value!r}); C89 has no literal for it")
+        return repr(float(value))
+
+    def fn(self, cname: str, *args: str) -> str:
+        self.used.add(cname)
+        self.needs_math_h = True
+        return f"HC_{cname.upper()}({', '.join(args)})"
+
+    def helper(self, hname: str, *args: str) -> str:
+        self.used.add(hname)
+        self.needs_math_h = True
+        return f"hc_{hname}({', '.join(args)})"
+
+    def expr(self, op: int, a: str, b: str | None) -> str:
+        one, zero = self.literal(1.0), self.literal(0.0)
+        r = self.real
+        binary = {
+            ca.OP_ADD: f"{a} + {b}", ca.OP_SUB: f"{a} - {b}", ca.OP_MUL: f"{a} * {b}",
+            ca.OP_DIV: f"{a} / {b}",
+            ca.OP_LT: f"({r})({a} < {b})", ca.OP_LE: f"({r})({a} <= {b})",
+            ca.OP_EQ: f"({r})({a} == {b})", ca.OP_NE: f"({r})({a} != {b})",
+            ca.OP_AND: f"({r})({a} != 0 && {b} != 0)", ca.OP_OR: f"({r})({a} != 0 || {b} != 0)",
+            ca.OP_IF_ELSE_ZERO: f"({a} != 0) ? {b} : {zero}",
+            ca.OP_FMIN: f"({a} < {b}) ? {a} : {b}", ca.OP_FMAX: f"({a} > {b}) ? {a} : {b}",
+            ca.OP_PRINTME: f"{a}",
+        }
+        if op in binary:
+            return binary[op]
+        unary = {
+            ca.OP_ASSIGN: a, ca.OP_LIFT: a, ca.OP_NEG: f"-{a}", ca.OP_SQ: f"{a} * {a}",
+            ca.OP_TWICE: f"{a} + {a}", ca.OP_INV: f"{one} / {a}", ca.OP_NOT: f"({r})({a} == 0)",
+            ca.OP_SIGN: f"({a} < 0) ? -{one} : (({a} > 0) ? {one} : {a})",
+        }
+        if op in unary:
+            return unary[op]
+        math1 = {
+            ca.OP_SQRT: "sqrt", ca.OP_SIN: "sin", ca.OP_COS: "cos", ca.OP_TAN: "tan",
+            ca.OP_ASIN: "asin", ca.OP_ACOS: "acos", ca.OP_ATAN: "atan", ca.OP_EXP: "exp",
+            ca.OP_LOG: "log", ca.OP_FLOOR: "floor", ca.OP_CEIL: "ceil", ca.OP_FABS: "fabs",
+            ca.OP_SINH: "sinh", ca.OP_COSH: "cosh", ca.OP_TANH: "tanh",
+        }
+        if op in math1:
+            return self.fn(math1[op], a)
+        math2 = {ca.OP_POW: "pow", ca.OP_CONSTPOW: "pow", ca.OP_FMOD: "fmod", ca.OP_ATAN2: "atan2"}
+        if op in math2:
+            return self.fn(math2[op], a, b)
+        helpers1 = {ca.OP_LOG1P: "log1p", ca.OP_EXPM1: "expm1", ca.OP_ASINH: "asinh",
+                    ca.OP_ACOSH: "acosh", ca.OP_ATANH: "atanh"}
+        if op in helpers1:
+            return self.helper(helpers1[op], a)
+        if op == ca.OP_HYPOT:
+            return self.helper("hypot", a, b)
+        if op == ca.OP_COPYSIGN:
+            return self.helper("copysign", a, b)
+        names = {getattr(ca, n): n for n in dir(ca) if n.startswith("OP_")}
+        raise ConfigError(
+            f"operation {names.get(op, op)} has no C89 translation in hybrid-collision's emitter; "
+            "rewrite the expression with elementary functions (or expand() calls to SX)"
+        )
+
+    def preamble(self) -> list[str]:
+        """Macro and helper definitions for the functions used (float: the C99 ``f`` functions
+        when compiled as C99, else the C89 double functions with a cast)."""
+        lines: list[str] = []
+        simple = sorted(n for n in self.used if n in _MATH_FUNCS)
+        if simple:
+            if self.real == "double":
+                lines += [f"#define HC_{n.upper()} {n}" for n in simple]
+            else:
+                lines.append("#if defined(__STDC_VERSION__) && __STDC_VERSION__ >= 199901L")
+                lines += [f"#define HC_{n.upper()} {n}f" for n in simple]
+                lines.append("#else")
+                for n in simple:
+                    args = "x, y" if n in ("pow", "fmod", "atan2") else "x"
+                    lines.append(f"#define HC_{n.upper()}({args}) ((float){n}({args}))")
+                lines.append("#endif")
+        r = self.real
+        if any(n in self.used for n in ("log1p", "atanh", "asinh", "acosh", "expm1", "hypot")):
+            lines.append(f"#define HC_D_LOG(x) (({r})log(x))")
+            lines.append(f"#define HC_D_EXP(x) (({r})exp(x))")
+            lines.append(f"#define HC_D_SQRT(x) (({r})sqrt(x))")
+        bodies = {
+            # Goldberg / Kahan: accurate for small |x| without C99's log1p / expm1.
+            "log1p": f"static {r} hc_log1p({r} x)\n{{\n  {r} u = 1 + x;\n"
+                     f"  return (u == 1) ? x : HC_D_LOG(u) * x / (u - 1);\n}}",
+            "expm1": f"static {r} hc_expm1({r} x)\n{{\n  {r} u = HC_D_EXP(x);\n"
+                     f"  if (u == 1) return x;\n  if (u - 1 == -1) return -1;\n"
+                     f"  return (u - 1) * x / HC_D_LOG(u);\n}}",
+            "asinh": f"static {r} hc_asinh({r} x)\n{{\n  {r} a = (x < 0) ? -x : x;\n"
+                     f"  {r} y = HC_D_LOG(a + HC_D_SQRT(a * a + 1));\n  return (x < 0) ? -y : y;\n}}",
+            "acosh": f"static {r} hc_acosh({r} x)\n{{\n  return HC_D_LOG(x + HC_D_SQRT(x * x - 1));\n}}",
+            "atanh": f"static {r} hc_atanh({r} x)\n{{\n  return 0.5 * HC_D_LOG((1 + x) / (1 - x));\n}}",
+            "hypot": f"static {r} hc_hypot({r} x, {r} y)\n{{\n  return HC_D_SQRT(x * x + y * y);\n}}",
+            "copysign": f"static {r} hc_copysign({r} x, {r} y)\n{{\n  {r} a = (x < 0) ? -x : x;\n"
+                        f"  return (y < 0) ? -a : a;\n}}",
+        }
+        for n in sorted(self.used):
+            if n in bodies:
+                lines.append(bodies[n])
+        return lines
+
+
+_MATH_FUNCS = frozenset(
+    "sqrt sin cos tan asin acos atan exp log floor ceil fabs sinh cosh tanh pow fmod atan2".split()
+)
+
+
+# ---------------------------------------------------------------------------------------------
+# one function
+
+
+def _as_sx_function(name: str, f: ca.Function, cse: bool) -> ca.Function:
+    if not isinstance(f, ca.Function):
+        raise ConfigError(f"function {name!r} must be a casadi.Function, got {type(f).__name__}")
+    if not f.is_a("SXFunction"):
+        try:
+            f = f.expand()
+        except RuntimeError as exc:
+            raise ConfigError(f"function {name!r} cannot be expanded to SX: {exc}") from None
+    if f.has_free():
+        raise ConfigError(f"function {name!r} has free symbols {f.get_free()}; make them inputs")
+    if f.n_in() < 1 or f.n_out() < 1:
+        raise ConfigError(f"function {name!r} needs at least one input and one output")
+    for i in range(f.n_in()):
+        if not f.sparsity_in(i).is_dense():
+            raise ConfigError(f"input {f.name_in(i)!r} of function {name!r} must be dense")
+    if cse:
+        ins = f.sx_in()
+        outs = ca.cse(f.call(ins))
+        f = ca.Function(f.name(), ins, outs, f.name_in(), f.name_out())
+    return f
+
+
+def _arg_names(names: Sequence[str], default: str, taken: set[str]) -> list[str]:
+    out = []
+    for k, n in enumerate(names):
+        ok = n.isidentifier() and n.isascii() and n.lower() not in taken and not n.startswith("hc_")
+        ok = ok and n not in ("n", "k", "i", "bad") and n not in _C_KW and n[0] != "_"
+        c = n if ok else f"{default}{k}"
+        taken.add(c.lower())
+        out.append(c)
+    return out
+
+
+_C_KW = frozenset("auto break case char const continue default do double else enum extern float for "
+                  "goto if int long register return short signed sizeof static struct switch typedef "
+                  "union unsigned void volatile while inline restrict".split())
+
+
+def _function_spec(cname: str, f: ca.Function, forced: tuple[list[str], list[str]] | None) -> FunctionSpec:
+    taken: set[str] = set()
+    if forced:
+        in_names, out_names = forced
+    else:
+        in_names = _arg_names(f.name_in(), "in", taken)
+        out_names = _arg_names(f.name_out(), "out", taken)
+    ops = sum(
+        1
+        for k in range(f.n_instructions())
+        if f.instruction_id(k) not in (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_ASSIGN)
+    )
+    return FunctionSpec(
+        name=cname,
+        inputs=tuple(ArgSpec(n, tuple(f.size_in(i))) for i, n in enumerate(in_names)),
+        outputs=tuple(ArgSpec(n, tuple(f.size_out(i))) for i, n in enumerate(out_names)),
+        n_instructions=int(f.n_instructions()),
+        n_operations=int(ops),
+        output_nnz=tuple(int(f.nnz_out(i)) for i in range(f.n_out())),
+    )
+
+
+def _row_major_positions(sp: ca.Sparsity) -> list[int]:
+    """Row-major dense index of each nonzero (CasADi stores column-major)."""
+    rows = sp.row()
+    cols = sp.get_col()
+    ncol = sp.size2()
+    return [int(r) * ncol + int(c) for r, c in zip(rows, cols)]
+
+
+def _zero_runs(size: int, written: set[int]) -> list[tuple[int, int]]:
+    runs, k = [], 0
+    while k < size:
+        if k in written:
+            k += 1
+            continue
+        start = k
+        while k < size and k not in written:
+            k += 1
+        runs.append((start, k))
+    return runs
+
+
+def _wrap(items: list[str], first: str, width: int = 96) -> list[str]:
+    """``first`` + comma-separated items over several lines (C89-friendly line lengths)."""
+    lines, cur = [], ""
+    for it in items:
+        if cur and len(cur) + len(it) + 2 > width:
+            lines.append(cur + ",")
+            cur = "    " + it
+        else:
+            cur = f"{cur}, {it}" if cur and not cur.endswith(" ") else (cur + it if cur else first + it)
+    if cur:
+        lines.append(cur)
+    return lines
+
+
+def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math) -> list[str]:
+    """The static straight-line function ``hc_eval_<name>`` from the SX algorithm."""
+    n_in, n_out = f.n_in(), f.n_out()
+    params = [f"const {real} *x{i}" for i in range(n_in)] + [f"{real} *y{i}" for i in range(n_out)]
+    positions = [_row_major_positions(f.sparsity_out(i)) for i in range(n_out)]
+    used_inputs: set[tuple[int, int]] = set()
+    work: set[int] = set()
+    body: list[str] = []
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        ins = list(f.instruction_input(k))
+        outs = list(f.instruction_output(k))
+        if op == ca.OP_INPUT:
+            used_inputs.add((ins[0], ins[1]))
+            work.add(outs[0])
+            body.append(f"  w{outs[0]} = u{ins[0]}_{ins[1]};")
+        elif op == ca.OP_OUTPUT:
+            body.append(f"  y{outs[0]}[{positions[outs[0]][outs[1]]}] = w{ins[0]};")
+        elif op == ca.OP_CONST:
+            work.add(outs[0])
+            body.append(f"  w{outs[0]} = {m.literal(f.instruction_constant(k))};")
+        else:
+            if len(outs) != 1:
+                raise ConfigError(f"function {spec.name!r}: unsupported multi-output instruction (op {op})")
+            a = f"w{ins[0]}"
+            b = f"w{ins[1]}" if len(ins) > 1 else None
+            work.add(outs[0])
+            body.append(f"  w{outs[0]} = {m.expr(op, a, b)};")
+    lines = [f"static void hc_eval_{spec.name}({', '.join(params)})", "{"]
+    in_vars = [f"u{i}_{j}" for i, j in sorted(used_inputs)]
+    work_vars = [f"w{j}" for j in sorted(work)]
+    if in_vars:
+        lines += _wrap(in_vars, f"  {real} ")
+        lines[-1] += ";"
+    if work_vars:
+        lines += _wrap(work_vars, f"  {real} ")
+        lines[-1] += ";"
+    runs = [_zero_runs(spec.outputs[i].size, set(positions[i])) for i in range(n_out)]
+    if any(stop - start > 4 for r in runs for start, stop in r):
+        lines.append("  int k;")
+    used_args = {i for i, _ in used_inputs}
+    for i in range(n_in):
+        if i not in used_args:
+            lines.append(f"  (void)x{i};")
+    # read every input first: outputs may then alias inputs
+    lines += [f"  u{i}_{j} = x{i}[{j}];" for i, j in sorted(used_inputs)]
+    for i in range(n_out):
+        for start, stop in runs[i]:
+            if stop - start <= 4:
+                lines += [f"  y{i}[{j}] = 0;" for j in range(start, stop)]
+            else:
+                lines.append(f"  for (k = {start}; k < {stop}; ++k) y{i}[k] = 0;")
+    lines += body
+    lines.append("}")
+    return lines
+
+
+def _signature(prefix: str, spec: FunctionSpec, real: str, sizes: dict[str, str]) -> str:
+    parts = [f"const {real} {a.name}[{sizes.get(a.name + '_in', a.size)}]" for a in spec.inputs]
+    parts += [f"{real} {a.name}[{sizes.get(a.name + '_out', a.size)}]" for a in spec.outputs]
+    return _join_params(f"int {prefix}_{spec.name}", parts)
+
+
+def _batch_signature(prefix: str, spec: FunctionSpec, real: str) -> str:
+    parts = ["int n"] + [f"const {real} *{a.name}" for a in spec.inputs]
+    parts += [f"{real} *{a.name}" for a in spec.outputs]
+    return _join_params(f"int {prefix}_{spec.name}_batch", parts)
+
+
+def _join_params(head: str, parts: list[str]) -> str:
+    one_line = f"{head}({', '.join(parts)})"
+    return one_line if len(one_line) <= 100 else head + "(\n    " + ",\n    ".join(parts) + ")"
+
+
+def _emit_wrappers(prefix: str, spec: FunctionSpec, real: str, c_real: str, sizes: dict[str, str]) -> list[str]:
+    ins = [a.name for a in spec.inputs]
+    outs = [a.name for a in spec.outputs]
+    params = [f"const {real} *{n}" for n in ins] + [f"{real} *{n}" for n in outs]
+    lines = [f"static int hc_call_{spec.name}({', '.join(params)})", "{"]
+    for i, a in enumerate(spec.inputs):
+        lines.append(f"  if (!hc_all_finite({a.name}, {a.size})) {{")
+        lines += [f"    hc_zero({o.name}, {o.size});" for o in spec.outputs]
+        lines += [f"    return {i + 1};", "  }"]
+    lines += [f"  hc_eval_{spec.name}({', '.join(ins + outs)});", "  return 0;", "}", ""]
+    lines += [_signature(prefix, spec, c_real, sizes), "{",
+              f"  return hc_call_{spec.name}({', '.join(ins + outs)});", "}", ""]
+    strided = [f"{a.name} + (long)k * {a.size}" for a in spec.inputs + spec.outputs]
+    lines += [_batch_signature(prefix, spec, c_real), "{", "  int k, bad = 0;",
+              "  for (k = 0; k < n; ++k) {",
+              f"    if (hc_call_{spec.name}({', '.join(strided)}) != 0) ++bad;",
+              "  }", "  return bad;", "}"]
+    return lines
+
+
+# ---------------------------------------------------------------------------------------------
+# the files
+
+
+def _check_contract(functions: Mapping[str, ca.Function], n_pairs: int, nq: int) -> None:
+    if "distances" not in functions:
+        raise ConfigError("functions must contain 'distances': q[nq] -> (d[P], J[P x nq])")
+    f = functions["distances"]
+    if f.n_in() != 1 or f.n_out() != 2:
+        raise ConfigError(f"'distances' must map q -> (d, J), got {f.n_in()} inputs, {f.n_out()} outputs")
+    want = [(nq, 1)], [(n_pairs, 1), (n_pairs, nq)]
+    got = [tuple(f.size_in(0))], [tuple(f.size_out(0)), tuple(f.size_out(1))]
+    if got[0][0] not in ((nq, 1), (1, nq)) or got[1] != want[1]:
+        raise ConfigError(
+            f"'distances' has shapes {got}, expected q {want[0][0]} -> d {want[1][0]}, J {want[1][1]} "
+            f"(P = {n_pairs} pair names, nq = {nq})"
+        )
+    if "safety_torque" in functions:
+        t = functions["safety_torque"]
+        shapes = [tuple(t.size_in(i)) for i in range(t.n_in())], [tuple(t.size_out(i)) for i in range(t.n_out())]
+        vec = ((nq, 1), (1, nq))
+        if len(shapes[0]) != 2 or shapes[1] != [(nq, 1)] or not all(s in vec for s in shapes[0]):
+            raise ConfigError(f"'safety_torque' must map (q[{nq}], v[{nq}]) -> tau[{nq}], got shapes {shapes}")
+
+
+def emit_c(
+    name: str,
+    functions: Mapping[str, ca.Function],
+    pair_names: Sequence[str],
+    nq: int,
+    out_dir: str | Path,
+    precision: str = "double",
+    *,
+    cse: bool = True,
+) -> GeneratedCode:
+    """Write ``<prefix>.c``, ``<prefix>.h`` (and the ``<prefix>.json`` sidecar the Python loader
+    reads) into ``out_dir``.
+
+    ``functions`` maps C names to CasADi functions; ``"distances"`` (q → d, J) is required,
+    ``"safety_torque"`` ((q, v) → tau) is checked when present, any other entry is emitted with
+    the same conventions (``int <p>_<name>(inputs..., outputs...)``, row-major dense arrays).
+    ``precision="float"`` makes ``<p>_real`` (every array of the API) ``float``.
+    """
+    if precision not in PRECISIONS:
+        raise ConfigError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    pair_names = [str(p) for p in pair_names]
+    if not pair_names:
+        raise ConfigError("at least one pair name is needed (C89 has no empty arrays)")
+    if len(set(pair_names)) != len(pair_names):
+        raise ConfigError("pair names must be unique")
+    nq = int(nq)
+    if nq < 1:
+        raise ConfigError(f"nq must be >= 1, got {nq}")
+    for fname in functions:
+        c_identifier(fname, "function name")
+        if fname.endswith("_batch") or fname in _RESERVED_FUNCTIONS:
+            raise ConfigError(f"function name {fname!r} is reserved; rename it")
+    _check_contract(functions, len(pair_names), nq)
+    prefix = c_prefix(name)
+    upper = prefix.upper()
+    real = "float" if precision == "float" else "double"
+    m = _Math(precision)
+    forced = {"distances": (["q"], ["d", "J"]), "safety_torque": (["q", "v"], ["tau"])}
+    order = ["distances"] + (["safety_torque"] if "safety_torque" in functions else [])
+    order += sorted(k for k in functions if k not in order)
+    sx = {k: _as_sx_function(k, functions[k], cse) for k in order}
+    specs = [_function_spec(k, sx[k], forced.get(k)) for k in order]
+    sizes = {"q_in": f"{upper}_NQ", "v_in": f"{upper}_NQ", "d_out": f"{upper}_NPAIRS",
+             "J_out": f"{upper}_NPAIRS * {upper}_NQ", "tau_out": f"{upper}_NQ"}
+
+    evals = [_emit_eval(sx[s.name], s, real, m) for s in specs]
+    c_real = f"{prefix}_real"
+
+    def public_sig(s: FunctionSpec) -> str:
+        return _signature(prefix, s, c_real, sizes if s.name in forced else {})
+
+    header = _header(prefix, upper, real, nq, len(pair_names), specs, public_sig, c_real)
+    body = [
+        f"/* {prefix}.c: generated by hybrid-collision (C API format {FORMAT_VERSION}); do not edit.",
+        " * ANSI C (C89): only <math.h>, no allocation, no mutable globals, reentrant. */",
+        f'#include "{prefix}.h"',
+    ]
+    if m.needs_math_h:
+        body.append("#include <math.h>")
+    body += [
+        "",
+        "#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__ > 0",
+        f'#error "{prefix}.c needs IEEE inf/NaN for its input check: compile without '
+        '-ffast-math / -ffinite-math-only (or add -fno-finite-math-only)"',
+        "#endif",
+        "",
+    ]
+    body += m.preamble()
+    body += [
+        "",
+        f"const char {prefix}_model_name[] = {c_string(str(name), 'model name', truncate=True)};",
+        "",
+        f"const char *const {prefix}_pair_names[{upper}_NPAIRS] = {{",
+    ]
+    body += [f"  {c_string(p, 'pair name')}," for p in pair_names[:-1]]
+    body += [f"  {c_string(pair_names[-1], 'pair name')}", "};", ""]
+    body += [
+        "/* 1 if every x[k] is finite: x - x is 0 for finite x, NaN for inf and NaN. */",
+        f"static int hc_all_finite(const {real} *x, int n)",
+        "{", "  int k;", "  for (k = 0; k < n; ++k) {",
+        "    if (!(x[k] - x[k] == 0)) return 0;", "  }", "  return 1;", "}", "",
+        f"static void hc_zero({real} *y, int n)",
+        "{", "  int k;", "  for (k = 0; k < n; ++k) y[k] = 0;", "}", "",
+    ]
+    for s, ev in zip(specs, evals):
+        shapes = ", ".join(f"{a.name}[{a.shape[0]}x{a.shape[1]}]" for a in s.inputs)
+        shapes_o = ", ".join(f"{a.name}[{a.shape[0]}x{a.shape[1]}]" for a in s.outputs)
+        body.append(f"/* {s.name}: ({shapes}) -> ({shapes_o}); {s.n_operations} operations */")
+        body += ev + [""]
+        body += _emit_wrappers(prefix, s, real, c_real, sizes if s.name in forced else {}) + [""]
+    # public functions use the header's prototypes (identical text)
+    source = "\n".join(body) + "\n"
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    c_path, h_path, meta_path = out_dir / f"{prefix}.c", out_dir / f"{prefix}.h", out_dir / f"{prefix}.json"
+    h_path.write_text(header, encoding="ascii")
+    c_path.write_text(source, encoding="ascii")
+    digest = hashlib.sha256((header + source).encode("ascii")).hexdigest()
+    gen = GeneratedCode(
+        name=str(name), prefix=prefix, precision=precision, nq=nq, pair_names=tuple(pair_names),
+        functions=tuple(specs), c_path=c_path, h_path=h_path, meta_path=meta_path, source_sha256=digest,
+    )
+    meta_path.write_text(json.dumps(gen.to_json(), indent=1), encoding="utf-8")
+    return gen
+
+
+def _header(prefix, upper, real, nq, n_pairs, specs, public_sig, c_real) -> str:
+    guard = f"{upper}_H_INCLUDED"
+    lines = [
+        f"/* {prefix}.h: self-collision distances, Jacobians and safety torque of one robot model.",
+        " * Generated by hybrid-collision (C API format %d); do not edit." % FORMAT_VERSION,
+        " *",
+        f" * Every array is {real} (typedef {c_real}), dense and row-major:",
+        f" *   J[k * {upper}_NQ + j] = d d_k / d q_j, pairs k in the order of {prefix}_pair_names.",
+        " * Every function returns 0 on success, or i > 0 when its i-th input array holds a value",
+        " * that is not finite (NaN or inf); the outputs are then all set to 0.",
+        " * The _batch variants evaluate n configurations stored one after the other and return",
+        " * the number of configurations rejected for a non-finite input (their outputs are 0).",
+        " * Outputs may alias inputs. No global state: every function is reentrant and thread-safe.",
+        " * Compile as C89 or later, without -ffast-math / -ffinite-math-only. */",
+        f"#ifndef {guard}",
+        f"#define {guard}",
+        "",
+        "#ifdef __cplusplus",
+        'extern "C" {',
+        "#endif",
+        "",
+        f"typedef {real} {c_real};",
+        f"#define {upper}_REAL_IS_FLOAT {1 if real == 'float' else 0}",
+        f"#define {upper}_NQ {nq}",
+        f"#define {upper}_NPAIRS {n_pairs}",
+        f"#define {upper}_OK 0",
+        f"#define {upper}_ERR_NONFINITE_Q 1",
+        f"#define {upper}_ERR_NONFINITE_V 2",
+        "",
+        "/* Original model name and the pair names (\"<body A>:<body B>\"). */",
+        f"extern const char {prefix}_model_name[];",
+        f"extern const char *const {prefix}_pair_names[{upper}_NPAIRS];",
+        "",
+    ]
+    for s in specs:
+        shapes = ", ".join(f"{a.name} {a.shape[0]}x{a.shape[1]}" for a in s.inputs + s.outputs)
+        lines.append(f"/* {s.name}: {shapes} */")
+        lines.append(public_sig(s) + ";")
+        lines.append(_batch_signature(prefix, s, c_real) + ";")
+        lines.append("")
+    lines += ["#ifdef __cplusplus", "}", "#endif", "", f"#endif /* {guard} */", ""]
+    return "\n".join(lines)

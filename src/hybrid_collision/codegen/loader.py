@@ -1,0 +1,151 @@
+"""Load a compiled model library with ``ctypes`` and call it on batched numpy arrays.
+
+Every call goes through the C ``<p>_<name>_batch`` loop: one ctypes call per batch, not per
+configuration (ctypes releases the GIL during the call).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from hybrid_collision.codegen.emit import FunctionSpec, GeneratedCode
+from hybrid_collision.errors import InputError, ModelFileError
+from hybrid_collision.validation import as_finite_array
+
+_CHUNK = 1 << 24  # configurations per C call (keeps n and offsets far inside int / long)
+
+
+class CompiledDistances(NamedTuple):
+    """``distances`` (..., P) and ``jacobians`` (..., P, nq) from the compiled code."""
+
+    distances: np.ndarray
+    jacobians: np.ndarray
+
+
+class CompiledModel:
+    """A compiled hybrid-collision C library.
+
+    >>> lib = CompiledModel(library_path, generated)      # generated: GeneratedCode
+    >>> d, J = lib.evaluate(q)                              # q (..., nq)
+    >>> tau = lib.torque(q, v)
+    """
+
+    def __init__(self, library: str | Path, code: GeneratedCode | str | Path) -> None:
+        self.code = code if isinstance(code, GeneratedCode) else GeneratedCode.from_json(code)
+        self.library_path = Path(library)
+        if not self.library_path.is_file():
+            raise ModelFileError(f"compiled library not found: {str(self.library_path)!r}")
+        try:
+            self._dll = ctypes.CDLL(str(self.library_path.resolve()))
+        except OSError as exc:
+            raise ModelFileError(f"cannot load {str(self.library_path)!r}: {exc}") from None
+        self.dtype = np.float32 if self.code.precision == "float" else np.float64
+        self._batch = {}
+        for spec in self.code.functions:
+            try:
+                fn = getattr(self._dll, f"{self.code.prefix}_{spec.name}_batch")
+            except AttributeError:
+                raise ModelFileError(
+                    f"{str(self.library_path)!r} has no function {self.code.prefix}_{spec.name}_batch: "
+                    "library and build description do not match; regenerate"
+                ) from None
+            fn.restype = ctypes.c_int
+            fn.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * (len(spec.inputs) + len(spec.outputs))
+            self._batch[spec.name] = (spec, fn)
+        self.pair_names = self._read_pair_names()
+
+    # -- metadata ------------------------------------------------------------------------------
+    @property
+    def prefix(self) -> str:
+        return self.code.prefix
+
+    @property
+    def nq(self) -> int:
+        return self.code.nq
+
+    @property
+    def n_pairs(self) -> int:
+        return len(self.code.pair_names)
+
+    def symbol(self, name: str):
+        """A raw ctypes function of the library, e.g. ``symbol("distances")`` → ``<p>_distances``."""
+        return getattr(self._dll, f"{self.code.prefix}_{name}")
+
+    @property
+    def model_name(self) -> str:
+        """The original model name, as stored in the library (``<p>_model_name``)."""
+        start = ctypes.c_char.in_dll(self._dll, f"{self.code.prefix}_model_name")
+        return ctypes.string_at(ctypes.addressof(start)).decode("utf-8", errors="replace")
+
+    def _read_pair_names(self) -> tuple[str, ...]:
+        table = (ctypes.c_char_p * self.n_pairs).in_dll(self._dll, f"{self.code.prefix}_pair_names")
+        names = tuple(s.decode("utf-8") for s in table)
+        if names != self.code.pair_names:
+            raise ModelFileError("pair names of the library differ from its build description; regenerate")
+        return names
+
+    # -- calls -----------------------------------------------------------------------------------
+    def call(self, name: str, *inputs, check: bool = True) -> tuple[tuple[np.ndarray, ...], int]:
+        """Evaluate the generated function ``name`` on batched inputs (..., rows[, cols]) (vectors:
+        (..., size)). Returns the outputs (float64, batch shape + output shape; column vectors
+        as (..., rows)) and the number of configurations the C code rejected as non-finite (their
+        outputs are zero). ``check=False`` skips the Python-side finiteness check."""
+        if name not in self._batch:
+            raise InputError(f"no generated function {name!r}; have {sorted(self._batch)}")
+        spec, fn = self._batch[name]
+        if len(inputs) != len(spec.inputs):
+            raise InputError(f"{name} takes {len(spec.inputs)} inputs ({[a.name for a in spec.inputs]})")
+        arrays, batch = [], None
+        for a, x in zip(spec.inputs, inputs):
+            arr = self._input(a, x, check)
+            arrays.append(arr)
+            batch = arr.shape[:-1] if batch is None else np.broadcast_shapes(batch, arr.shape[:-1])
+        n = int(np.prod(batch, dtype=np.int64))
+        flat = [np.ascontiguousarray(np.broadcast_to(x, batch + x.shape[-1:]).reshape(n, -1), self.dtype)
+                for x in arrays]
+        outs = [np.empty((n, o.size), dtype=self.dtype) for o in spec.outputs]
+        bad = 0
+        for start in range(0, n, _CHUNK):
+            stop = min(n, start + _CHUNK)
+            ptrs = [x[start:stop].ctypes.data for x in flat + outs]
+            bad += int(fn(stop - start, *ptrs))
+        shaped = tuple(
+            o.reshape(batch + _out_shape(spec, k)).astype(np.float64, copy=False) for k, o in enumerate(outs)
+        )
+        return shaped, bad
+
+    def _input(self, arg, x, check: bool) -> np.ndarray:
+        size = arg.size
+        if check:
+            arr = as_finite_array(x, arg.name, size)
+        else:
+            arr = np.asarray(x, dtype=np.float64)
+            if arr.ndim == 0 or arr.shape[-1] != size:
+                raise InputError(f"{arg.name} must have shape (..., {size}), got {arr.shape}")
+        return arr
+
+    def evaluate(self, q) -> CompiledDistances:
+        """Distances (..., P) and Jacobians (..., P, nq) at configurations ``q`` (..., nq)."""
+        (d, jac), _ = self.call("distances", q)
+        return CompiledDistances(distances=d, jacobians=jac)
+
+    def torque(self, q, v) -> np.ndarray:
+        """Safety torque (..., nq) at (q, v) (eq. 9–10), from the compiled ``safety_torque``."""
+        if "safety_torque" not in self._batch:
+            raise InputError("this library was generated without a 'safety_torque' function")
+        (tau,), _ = self.call("safety_torque", q, v)
+        return tau
+
+    def __repr__(self) -> str:
+        return (f"CompiledModel(prefix={self.prefix!r}, nq={self.nq}, n_pairs={self.n_pairs}, "
+                f"precision={self.code.precision!r}, library={str(self.library_path)!r})")
+
+
+def _out_shape(spec: FunctionSpec, k: int) -> tuple[int, ...]:
+    """Column vectors come back 1-D, everything else as (rows, cols)."""
+    rows, cols = spec.outputs[k].shape
+    return (rows,) if cols == 1 else (rows, cols)
