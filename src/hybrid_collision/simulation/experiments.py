@@ -1,0 +1,52 @@
+"""The paper's Solo experiments in simulation (§V-B): both motions, with and without safety,
+the summary table and Fig. 8–9."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hybrid_collision.simulation.figures import plot_fig8, plot_fig9
+from hybrid_collision.simulation.motions import make_reference
+from hybrid_collision.simulation.run import SimulationResult, simulate
+
+TABLE_KEYS = ("collision_steps", "min_mesh_distance", "max_safety_torque", "tracking_rmse")
+
+
+def paper_experiments(model, out_dir=None, *, motions=("crossing-feet", "shoulder"), duration=None,
+                      progress: bool = False, **options) -> dict:
+    """Run every motion without and with the safety layer (same reference for both).
+
+    Returns ``{"rows": [summary dicts], "figures": {name: path}, "runs": {(motion, safety): result}}``;
+    figures (``fig8.png``, ``fig9_<motion>.png``) are written to ``out_dir`` if given.
+    ``options`` go to :func:`simulate` (e.g. ``torque_limit``, ``mesh_distances``).
+    """
+    runs: dict[tuple[str, bool], SimulationResult] = {}
+    for motion in motions:
+        reference = make_reference(model.robot.model, motion, dt=options.get("dt", 1e-3), duration=duration)
+        for safety in (False, True):
+            runs[motion, safety] = simulate(model, motion, safety=safety, reference=reference,
+                                            progress=progress, **options)
+    figures: dict[str, str] = {}
+    if out_dir is not None:
+        out = Path(out_dir)
+        figures["fig8"] = str(plot_fig8([(runs[m, True], runs[m, False]) for m in motions], out / "fig8.png"))
+        for m in motions:
+            figures[f"fig9_{m}"] = str(plot_fig9(runs[m, True], out / f"fig9_{m}.png", baseline=runs[m, False]))
+    rows = [runs[key].summary() for key in runs]
+    return {"rows": rows, "figures": figures, "runs": runs}
+
+
+def format_table(rows: list[dict]) -> str:
+    """A plain-text table of the summary rows."""
+    head = f"{'motion':<14} {'safety':<6} {'steps':>6} {'collision':>9} {'min mesh d':>11} " \
+           f"{'max τ_safe':>10} {'track RMSE':>10} {'seconds':>8}"
+    lines = [head, " " * 35 + "steps       (mm)      (N·m)      (rad)"]
+    for r in rows:
+        mesh = r["min_mesh_distance"]
+        rmse = r["tracking_rmse"]
+        lines.append(
+            f"{r['motion']:<14} {'on' if r['safety'] else 'off':<6} {r['steps']:>6} {r['collision_steps']:>9} "
+            f"{'n/a' if mesh is None else f'{1e3 * mesh:.2f}':>11} {r['max_safety_torque']:>10.3f} "
+            f"{'n/a' if rmse is None else f'{rmse:.4f}':>10} {r.get('seconds', float('nan')):>8.1f}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,262 @@
+"""Simulate a reference motion on the stand with or without the safety layer (paper §V-B).
+
+Control at every step (dt = 1 ms): ``τ = sat(Kp (q_ref − q) + Kd (v_ref − v) + τ_safe)`` with
+``τ_safe = SafetyController.torque(q, v)`` (eq. 9–10; itself scaled to the torque limit) and
+``sat`` the per-joint actuator limit. Ground truth (exact meshes, every SRDF pair) at every step.
+
+``tracking_rmse`` — the tracking error *outside the collision zone*: joint-space RMSE (rad) over the
+joints of the moving legs, over the steps at which the **reference** has stayed outside every
+pair's activation zone (model distance of ``q_ref`` ≥ that pair's d0) for the preceding ``settle``
+seconds, and after the first ``settle`` seconds. The mask depends on the reference and the model
+only, so the runs with and without safety are scored on the same steps.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hybrid_collision.controller import SafetyController
+from hybrid_collision.errors import InputError
+from hybrid_collision.simulation.ground_truth import GroundTruthSummary, MeshGroundTruth
+from hybrid_collision.simulation.ik import FootIK, leg_joints
+from hybrid_collision.simulation.motions import Motion, Reference, get_motion, make_reference
+from hybrid_collision.simulation.stand import SOLO_TORQUE_LIMIT, Stand, StandState
+
+#: Paper §V-B: PD tracking gains (N·m/rad, N·m·s/rad).
+KP, KD = 5.0, 0.1
+
+
+@dataclass
+class SimulationSeries:
+    """Time series of one run (T = steps): everything the figures need."""
+
+    t: np.ndarray  # (T,) s
+    q: np.ndarray  # (T, n)
+    v: np.ndarray  # (T, n)
+    q_ref: np.ndarray  # (T, n)
+    v_ref: np.ndarray  # (T, n)
+    foot_frames: list[str]
+    foot_ref: np.ndarray  # (T, F, 3) the motion's foot targets
+    foot: np.ndarray  # (T, F, 3) achieved
+    pair_names: list[str]
+    units: list[str]
+    d0: np.ndarray  # (P,)
+    distances: np.ndarray  # (T, P) model distances at q
+    reference_distances: np.ndarray  # (T, P) model distances at q_ref
+    active: np.ndarray  # (T, P) bool, safety pair active (d < d0); all False without safety
+    safety_torque: np.ndarray  # (T, n) applied safety term (before the total saturation); 0 without safety
+    torque: np.ndarray  # (T, n) total torque after saturation
+    in_collision: np.ndarray  # (T,) bool, some SRDF pair in exact mesh collision
+    tracking_mask: np.ndarray  # (T,) bool, steps scored by tracking_rmse
+    moving_joints: np.ndarray  # indices of the joints of the moving legs
+    joint_names: list[str]
+
+
+@dataclass
+class SimulationResult:
+    """Summary (DESIGN §6 ``simulate --json`` keys) and the time series of one run."""
+
+    motion: str
+    safety: bool
+    steps: int
+    collision_steps: int
+    min_mesh_distance: float
+    max_safety_torque: float
+    tracking_rmse: float
+    min_model_distance: dict[str, float]
+    collided_pairs: dict[str, int]
+    collided_bodies: dict[str, int]
+    extras: dict = field(default_factory=dict)
+    series: SimulationSeries | None = field(default=None, repr=False)
+    ground_truth: GroundTruthSummary | None = field(default=None, repr=False)
+
+    def summary(self) -> dict:
+        """JSON-ready dict: the fixed keys first, then extras (no arrays)."""
+        out = {
+            "motion": self.motion,
+            "safety": self.safety,
+            "steps": self.steps,
+            "collision_steps": self.collision_steps,
+            "min_mesh_distance": _num(self.min_mesh_distance),
+            "max_safety_torque": _num(self.max_safety_torque),
+            "tracking_rmse": _num(self.tracking_rmse),
+            "min_model_distance": {k: _num(v) for k, v in self.min_model_distance.items()},
+            "collided_pairs": dict(self.collided_pairs),
+            "collided_bodies": dict(self.collided_bodies),
+        }
+        out.update(self.extras)
+        return out
+
+    def to_json(self, **kwargs) -> str:
+        """``summary()`` as a JSON string (NaN becomes null)."""
+        return json.dumps(self.summary(), allow_nan=False, **kwargs)
+
+
+def _num(x) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def tracking_mask(reference_distances: np.ndarray, d0: np.ndarray, dt: float, settle: float) -> np.ndarray:
+    """Steps whose reference has been outside every activation zone (d ≥ d0) for ``settle`` s."""
+    free = np.all(reference_distances >= d0, axis=-1)
+    window = int(round(settle / dt))
+    mask = free.copy()
+    for lag in range(1, window + 1):
+        mask[lag:] &= free[:-lag]
+    mask[:window] = False
+    return mask
+
+
+def rmse(error: np.ndarray, mask: np.ndarray) -> float:
+    """Root mean square of ``error`` (T, k) over the masked steps and all k columns (nan if none)."""
+    if not mask.any():
+        return float("nan")
+    return float(np.sqrt(np.mean(error[mask] ** 2)))
+
+
+def simulate(
+    model,
+    motion: str | Motion,
+    safety: bool = True,
+    duration: float | None = None,
+    torque_limit=SOLO_TORQUE_LIMIT,
+    seed: int = 0,
+    *,
+    dt: float = 1e-3,
+    kp: float = KP,
+    kd: float = KD,
+    armature=0.0,
+    controller: SafetyController | None = None,
+    mesh_distances: bool = True,
+    distance_cap: float = 0.05,
+    distance_tolerance: float = 5e-4,
+    settle: float = 0.2,
+    initial_noise: float = 0.0,
+    reference: Reference | None = None,
+    progress: bool = False,
+) -> SimulationResult:
+    """Run ``motion`` on the stand with (``safety=True``) or without the safety torque.
+
+    ``model``: a collision model (``hc.load_model("solo12")``); it supplies the safety torque, the
+    logged per-pair distances and the tracking mask, also when ``safety=False``.
+    ``torque_limit``: per-joint actuator limit (N·m, scalar or (n,)) on the total torque; the
+    safety term is first scaled to the same limit by its controller. ``armature``: reflected rotor
+    inertia added to the model (kg·m², default 0 = the URDF as is, see ``stand.SOLO_ARMATURE``).
+    ``mesh_distances=False`` skips the exact minimum mesh distance (collisions are still checked
+    at every step). ``initial_noise``: std (rad) of a random offset of the initial configuration
+    drawn with ``seed`` (0: start exactly on the reference). ``reference``: a precomputed
+    :func:`make_reference` (must match ``motion``, ``dt`` and ``duration``).
+    """
+    started = time.perf_counter()
+    motion = get_motion(motion)
+    robot = model.robot
+    if reference is None:
+        reference = make_reference(robot.model, motion, dt=dt, duration=duration)
+    elif reference.motion.name != motion.name or not np.isclose(reference.t[1] - reference.t[0], dt):
+        raise InputError("the given reference was made for another motion or time step")
+    stand = Stand(robot.model, dt=dt, torque_limit=torque_limit, armature=armature)
+    if controller is None:
+        controller = SafetyController(model, torque_limit=stand.torque_limit)
+    truth = MeshGroundTruth(robot, distances=mesh_distances, cap=distance_cap, tolerance=distance_tolerance)
+    feet = FootIK(robot.model, reference.foot_frames)
+    moving = np.unique(np.concatenate([leg_joints(robot.model, f) for f in reference.foot_frames]))
+
+    n_steps, n = reference.q.shape
+    n_pairs = len(model.pair_names)
+    q_log, v_log = np.empty((n_steps, n)), np.empty((n_steps, n))
+    d_log = np.empty((n_steps, n_pairs))
+    active_log = np.zeros((n_steps, n_pairs), dtype=bool)
+    safe_log, tau_log = np.zeros((n_steps, n)), np.empty((n_steps, n))
+    foot_log = np.empty((n_steps, len(reference.foot_frames), 3))
+    hit_log = np.zeros(n_steps, dtype=bool)
+    saturated = 0
+
+    rng = np.random.default_rng(seed)
+    q0 = reference.q[0] + (rng.normal(0.0, initial_noise, n) if initial_noise > 0 else 0.0)
+    state = StandState(np.array(q0, dtype=float), reference.v[0].copy())
+    steps = range(n_steps)
+    if progress:
+        from tqdm import tqdm
+
+        steps = tqdm(steps, desc=f"simulate {motion.name}", unit="step", leave=False)
+    for i in steps:
+        q, v = state.q, state.v
+        q_log[i], v_log[i] = q, v
+        hit_log[i] = len(truth.update(q)) > 0
+        foot_log[i] = feet.positions(q)
+        out = controller.compute(q, v)
+        d_log[i] = out.distances
+        tau = kp * (reference.q[i] - q) + kd * (reference.v[i] - v)
+        if safety:
+            active_log[i] = out.active
+            safe_log[i] = out.torque
+            tau = tau + out.torque
+        applied = stand.saturate(tau)
+        saturated += bool(np.any(applied != tau))
+        tau_log[i] = applied
+        if i + 1 < n_steps:
+            state, _ = stand.step(state, applied)
+
+    gt = truth.summary()
+    ref_d = model.evaluate(reference.q, jacobians=False).distances
+    mask = tracking_mask(ref_d, controller.d0, dt, settle)
+    error = (q_log - reference.q)[:, moving]
+    foot_error = np.linalg.norm(foot_log - reference.foot_targets, axis=-1)
+    series = SimulationSeries(
+        t=reference.t, q=q_log, v=v_log, q_ref=reference.q, v_ref=reference.v,
+        foot_frames=list(reference.foot_frames), foot_ref=reference.foot_targets, foot=foot_log,
+        pair_names=list(model.pair_names), units=list(model.units), d0=np.array(controller.d0),
+        distances=d_log, reference_distances=ref_d, active=active_log, safety_torque=safe_log,
+        torque=tau_log, in_collision=hit_log, tracking_mask=mask, moving_joints=moving,
+        joint_names=list(robot.joint_names),
+    )
+    min_model = dict(zip(model.pair_names, d_log.min(axis=0).tolist()))
+    closest = int(np.argmin(d_log.min(axis=0)))
+    mesh_by_pair = gt.min_distance_by_pair()
+    active_steps = {name: int(c) for name, c in zip(model.pair_names, active_log.sum(axis=0)) if c > 0}
+    extras = {
+        "model": getattr(model, "name", type(model).__name__),
+        "duration": float(reference.t[-1] - reference.t[0] + dt),
+        "dt": dt,
+        "kp": kp,
+        "kd": kd,
+        "torque_limit": stand.torque_limit.tolist() if np.ptp(stand.torque_limit) > 0 else float(stand.torque_limit[0]),
+        "armature": float(stand.model.armature[0]) if np.ptp(stand.model.armature) == 0 else stand.model.armature.tolist(),
+        "first_collision_time": float(reference.t[np.argmax(hit_log)]) if hit_log.any() else None,
+        "min_mesh_distance_pair": min(mesh_by_pair, key=mesh_by_pair.get) if mesh_by_pair else None,
+        "min_mesh_distance_by_pair": {k: round(v, 6) for k, v in sorted(mesh_by_pair.items(), key=lambda kv: kv[1])},
+        "mesh_distance_cap": distance_cap if mesh_distances else None,
+        "mesh_distance_tolerance": distance_tolerance if mesh_distances else None,
+        "mesh_distance_calls": gt.distance_calls,
+        "min_model_distance_pair": model.pair_names[closest],
+        "active_steps": active_steps,
+        "tracking_rmse_unit": "rad",
+        "tracking_steps": int(mask.sum()),
+        "tracking_joints": [robot.joint_names[j] for j in moving],
+        "foot_tracking_rmse": _num(rmse(foot_error, mask)),
+        "tracking_rmse_all_steps": _num(rmse(error, np.ones(n_steps, dtype=bool))),
+        "saturated_steps": saturated,
+        "ik_max_residual": reference.max_ik_residual,
+        "seed": seed,
+        "seconds": round(time.perf_counter() - started, 3),
+    }
+    return SimulationResult(
+        motion=motion.name,
+        safety=bool(safety),
+        steps=n_steps,
+        collision_steps=gt.collision_steps,
+        min_mesh_distance=gt.min_mesh_distance if mesh_distances else float("nan"),
+        max_safety_torque=float(np.abs(safe_log).max()) if n_steps else 0.0,
+        tracking_rmse=rmse(error, mask),
+        min_model_distance=min_model,
+        collided_pairs=gt.collided(),
+        collided_bodies=gt.collided_bodies(),
+        extras=extras,
+        series=series,
+        ground_truth=gt,
+    )
