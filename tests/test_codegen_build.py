@@ -97,3 +97,16 @@ def test_compiler_message_is_shown(tmp_path):
     with pytest.raises(CompileError, match="(C\\+\\+ style comments|ISO C90)"):
         compile_c(c99)
     assert compile_c(c99, strict=False).library.is_file()
+
+
+def test_timing_harness_runs(tmp_path):
+    """The C timing harness compiles against the generated header and reports per-call times."""
+    from hybrid_collision.codegen.timing import time_c
+
+    q = ca.SX.sym("q", 3)
+    f = ca.Function("distances", [q], [ca.sin(q[0]) * q[1] + q[2], ca.jacobian(ca.sin(q[0]) * q[1] + q[2], q)],
+                    ["q"], ["d", "J"])
+    code = emit_c("timed", {"distances": f}, ["p"], 3, tmp_path)
+    t = time_c(code, "distances", seconds=0.01, repeats=2)
+    assert len(t.runs_us) == 2 and len(t.runs_batch_us) == 2 and t.calls_per_run >= 1000
+    assert 0 < t.us_per_call < 1e3 and 0 < t.us_per_call_batch < 1e3

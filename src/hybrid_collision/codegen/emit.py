@@ -108,7 +108,7 @@ class GeneratedCode:
             folder = meta_path.parent
             return cls(
                 name=str(d["name"]),
-                prefix=c_identifier(d["prefix"], "prefix"),
+                prefix=_checked_prefix(d["prefix"]),
                 precision=str(d["precision"]),
                 nq=int(d["nq"]),
                 pair_names=tuple(str(p) for p in d["pair_names"]),
@@ -122,6 +122,14 @@ class GeneratedCode:
             raise
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ModelFileError(f"cannot read C build description {str(meta_path)!r}: {exc}") from None
+
+
+def _checked_prefix(prefix) -> str:
+    from hybrid_collision.errors import ModelFileError
+
+    if not isinstance(prefix, str) or c_prefix(prefix) != prefix:
+        raise ModelFileError(f"invalid C prefix {prefix!r} in the build description; regenerate the code")
+    return prefix
 
 
 # ---------------------------------------------------------------------------------------------
@@ -588,7 +596,8 @@ def _header(prefix, upper, real, nq, n_pairs, specs, public_sig, c_real) -> str:
         " * Every function returns 0 on success, or i > 0 when its i-th input array holds a value",
         " * that is not finite (NaN or inf); the outputs are then all set to 0.",
         " * The _batch variants evaluate n configurations stored one after the other and return",
-        " * the number of configurations rejected for a non-finite input (their outputs are 0).",
+        " * the number of configurations rejected for a non-finite input (their outputs are 0);",
+        " * n <= 0 does nothing.",
         " * Outputs may alias inputs. No global state: every function is reentrant and thread-safe.",
         " * Compile as C89 or later, without -ffast-math / -ffinite-math-only. */",
         f"#ifndef {guard}",

@@ -7,6 +7,7 @@ configuration (ctypes releases the GIL during the call).
 from __future__ import annotations
 
 import ctypes
+import math
 from pathlib import Path
 from typing import NamedTuple
 
@@ -55,7 +56,8 @@ class CompiledModel:
                 ) from None
             fn.restype = ctypes.c_int
             fn.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * (len(spec.inputs) + len(spec.outputs))
-            self._batch[spec.name] = (spec, fn)
+            out_shapes = [_out_shape(spec, k) for k in range(len(spec.outputs))]
+            self._batch[spec.name] = (spec, fn, out_shapes)
         self.pair_names = self._read_pair_names()
 
     # -- metadata ------------------------------------------------------------------------------
@@ -94,28 +96,30 @@ class CompiledModel:
         (..., size)). Returns the outputs (float64, batch shape + output shape; column vectors
         as (..., rows)) and the number of configurations the C code rejected as non-finite (their
         outputs are zero). ``check=False`` skips the Python-side finiteness check."""
-        if name not in self._batch:
-            raise InputError(f"no generated function {name!r}; have {sorted(self._batch)}")
-        spec, fn = self._batch[name]
+        try:
+            spec, fn, out_shapes = self._batch[name]
+        except KeyError:
+            raise InputError(f"no generated function {name!r}; have {sorted(self._batch)}") from None
         if len(inputs) != len(spec.inputs):
             raise InputError(f"{name} takes {len(spec.inputs)} inputs ({[a.name for a in spec.inputs]})")
-        arrays, batch = [], None
-        for a, x in zip(spec.inputs, inputs):
-            arr = self._input(a, x, check)
-            arrays.append(arr)
-            batch = arr.shape[:-1] if batch is None else np.broadcast_shapes(batch, arr.shape[:-1])
-        n = int(np.prod(batch, dtype=np.int64))
-        flat = [np.ascontiguousarray(np.broadcast_to(x, batch + x.shape[-1:]).reshape(n, -1), self.dtype)
-                for x in arrays]
-        outs = [np.empty((n, o.size), dtype=self.dtype) for o in spec.outputs]
+        arrays = [self._input(a, x, check) for a, x in zip(spec.inputs, inputs)]
+        batch = arrays[0].shape[:-1]
+        if len(arrays) > 1 and any(x.shape[:-1] != batch for x in arrays[1:]):
+            batch = np.broadcast_shapes(*(x.shape[:-1] for x in arrays))
+            arrays = [np.broadcast_to(x, batch + x.shape[-1:]) for x in arrays]
+        n = math.prod(batch)
+        flat = [np.ascontiguousarray(x.reshape(n, x.shape[-1]), dtype=self.dtype) for x in arrays]
+        outs = [np.empty((n,) + shape, dtype=self.dtype) for shape in out_shapes]
         bad = 0
-        for start in range(0, n, _CHUNK):
-            stop = min(n, start + _CHUNK)
-            ptrs = [x[start:stop].ctypes.data for x in flat + outs]
-            bad += int(fn(stop - start, *ptrs))
-        shaped = tuple(
-            o.reshape(batch + _out_shape(spec, k)).astype(np.float64, copy=False) for k, o in enumerate(outs)
-        )
+        if n <= _CHUNK:
+            bad = int(fn(n, *[x.ctypes.data for x in flat + outs]))
+        else:
+            for start in range(0, n, _CHUNK):
+                stop = min(n, start + _CHUNK)
+                bad += int(fn(stop - start, *[x[start:stop].ctypes.data for x in flat + outs]))
+        shaped = tuple(o.reshape(batch + o.shape[1:]) for o in outs)
+        if self.dtype != np.float64:
+            shaped = tuple(o.astype(np.float64) for o in shaped)
         return shaped, bad
 
     def _input(self, arg, x, check: bool) -> np.ndarray:
