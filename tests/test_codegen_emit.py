@@ -15,7 +15,7 @@ import pinocchio as pin
 import pytest
 
 import hybrid_collision as hc
-from hybrid_collision.codegen.build import check_strict, compile_c
+from hybrid_collision.codegen.build import check_strict
 from hybrid_collision.codegen.emit import GeneratedCode, emit_c
 from hybrid_collision.codegen.generate import generate_c
 from hybrid_collision.codegen.kinematics import SymbolicKinematics

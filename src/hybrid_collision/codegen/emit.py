@@ -245,7 +245,7 @@ class _Math:
             "asinh": f"static {r} hc_asinh({r} x)\n{{\n  {r} a = (x < 0) ? -x : x;\n"
                      f"  {r} y = HC_D_LOG(a + HC_D_SQRT(a * a + 1));\n  return (x < 0) ? -y : y;\n}}",
             "acosh": f"static {r} hc_acosh({r} x)\n{{\n  return HC_D_LOG(x + HC_D_SQRT(x * x - 1));\n}}",
-            "atanh": f"static {r} hc_atanh({r} x)\n{{\n  return 0.5 * HC_D_LOG((1 + x) / (1 - x));\n}}",
+            "atanh": f"static {r} hc_atanh({r} x)\n{{\n  return {self.literal(0.5)} * HC_D_LOG((1 + x) / (1 - x));\n}}",
             "hypot": f"static {r} hc_hypot({r} x, {r} y)\n{{\n  return HC_D_SQRT(x * x + y * y);\n}}",
             "copysign": f"static {r} hc_copysign({r} x, {r} y)\n{{\n  {r} a = (x < 0) ? -x : x;\n"
                         f"  return (y < 0) ? -a : a;\n}}",
