@@ -132,6 +132,8 @@ def test_float_build(built_float, built):
     np.testing.assert_allclose(d32, d, rtol=0, atol=2e-6)
     np.testing.assert_allclose(J32, J, rtol=0, atol=2e-5)
     np.testing.assert_allclose(built_float.torque(q, v), built.torque(q, v), rtol=0, atol=2e-3)
+    with pytest.raises(hc.InputError, match="float build"):
+        built_float.evaluate(np.full(12, 1e39))  # finite in double, inf in float
     header = built_float.code.h_path.read_text()
     assert "typedef float solo12_feet_real;" in header and "SOLO12_FEET_REAL_IS_FLOAT 1" in header
 

@@ -95,14 +95,15 @@ class CompiledModel:
         """Evaluate the generated function ``name`` on batched inputs (..., rows[, cols]) (vectors:
         (..., size)). Returns the outputs (float64, batch shape + output shape; column vectors
         as (..., rows)) and the number of configurations the C code rejected as non-finite (their
-        outputs are zero). ``check=False`` skips the Python-side finiteness check."""
+        outputs are zero). The C code checks finiteness itself; with ``check`` (default) a rejected
+        input raises :class:`InputError` naming it, with ``check=False`` its outputs are zero."""
         try:
             spec, fn, out_shapes = self._batch[name]
         except KeyError:
             raise InputError(f"no generated function {name!r}; have {sorted(self._batch)}") from None
         if len(inputs) != len(spec.inputs):
             raise InputError(f"{name} takes {len(spec.inputs)} inputs ({[a.name for a in spec.inputs]})")
-        arrays = [self._input(a, x, check) for a, x in zip(spec.inputs, inputs)]
+        arrays = [self._input(a, x) for a, x in zip(spec.inputs, inputs)]
         batch = arrays[0].shape[:-1]
         if len(arrays) > 1 and any(x.shape[:-1] != batch for x in arrays[1:]):
             batch = np.broadcast_shapes(*(x.shape[:-1] for x in arrays))
@@ -117,19 +118,27 @@ class CompiledModel:
             for start in range(0, n, _CHUNK):
                 stop = min(n, start + _CHUNK)
                 bad += int(fn(stop - start, *[x[start:stop].ctypes.data for x in flat + outs]))
+        if bad and check:
+            # the C code found a non-finite input: name it (InputError), else it overflowed float
+            for a, x in zip(spec.inputs, arrays):
+                as_finite_array(x, a.name, a.size)
+            raise InputError(
+                f"{name}: an input is outside the range of this float build (|x| > 3.4e38); "
+                "use the double build"
+            )
         shaped = tuple(o.reshape(batch + o.shape[1:]) for o in outs)
         if self.dtype != np.float64:
             shaped = tuple(o.astype(np.float64) for o in shaped)
         return shaped, bad
 
-    def _input(self, arg, x, check: bool) -> np.ndarray:
-        size = arg.size
-        if check:
-            arr = as_finite_array(x, arg.name, size)
-        else:
+    @staticmethod
+    def _input(arg, x) -> np.ndarray:
+        try:
             arr = np.asarray(x, dtype=np.float64)
-            if arr.ndim == 0 or arr.shape[-1] != size:
-                raise InputError(f"{arg.name} must have shape (..., {size}), got {arr.shape}")
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{arg.name} must be a numeric array, got {type(x).__name__}: {exc}") from None
+        if arr.ndim == 0 or arr.shape[-1] != arg.size:
+            raise InputError(f"{arg.name} must have shape (..., {arg.size}), got {arr.shape}; one configuration per row")
         return arr
 
     def evaluate(self, q) -> CompiledDistances:
