@@ -109,7 +109,8 @@ class CompiledModel:
             batch = np.broadcast_shapes(*(x.shape[:-1] for x in arrays))
             arrays = [np.broadcast_to(x, batch + x.shape[-1:]) for x in arrays]
         n = math.prod(batch)
-        flat = [np.ascontiguousarray(x.reshape(n, x.shape[-1]), dtype=self.dtype) for x in arrays]
+        with np.errstate(over="ignore", invalid="ignore"):  # float build: overflow -> inf -> rejected by C
+            flat = [np.ascontiguousarray(x.reshape(n, x.shape[-1]), dtype=self.dtype) for x in arrays]
         outs = [np.empty((n,) + shape, dtype=self.dtype) for shape in out_shapes]
         bad = 0
         if n <= _CHUNK:
