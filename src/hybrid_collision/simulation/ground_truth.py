@@ -88,6 +88,15 @@ class GroundTruthSummary:
                 out[name] = max(out.get(name, 0), int(c))
         return out
 
+    def min_distance_by_body_pair(self) -> dict[str, float]:
+        """The same minima per body pair (model naming): min over the pair's geometries."""
+        out: dict[str, float] = {}
+        for k, d in enumerate(self.min_distance):
+            if np.isfinite(d):
+                name = self.body_pair_names[k]
+                out[name] = min(out.get(name, np.inf), float(d))
+        return out
+
     def min_distance_by_pair(self) -> dict[str, float]:
         """Minimum distance of each geometry pair that came below ``cap``."""
         return {self.pair_names[k]: float(d) for k, d in enumerate(self.min_distance) if np.isfinite(d)}

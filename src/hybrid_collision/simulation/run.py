@@ -138,6 +138,7 @@ def simulate(
     settle: float = 0.2,
     initial_noise: float = 0.0,
     reference: Reference | None = None,
+    robot=None,
     progress: bool = False,
 ) -> SimulationResult:
     """Run ``motion`` on the stand with (``safety=True``) or without the safety torque.
@@ -150,15 +151,21 @@ def simulate(
     ``mesh_distances=False`` skips the exact minimum mesh distance (collisions are still checked
     at every step). ``initial_noise``: std (rad) of a random offset of the initial configuration
     drawn with ``seed`` (0: start exactly on the reference). ``reference``: a precomputed
-    :func:`make_reference` (must match ``motion``, ``dt`` and ``duration``).
+    :func:`make_reference` (must match ``motion``, ``dt`` and ``duration``). ``robot``: the
+    :class:`~hybrid_collision.robot.Robot` to simulate (default ``model.robot``), e.g. when
+    ``model`` is a compiled library without one. ``steps`` counts the simulated states
+    (``duration / dt + 1``, the initial one included); each is checked against the meshes.
     """
     started = time.perf_counter()
     motion = get_motion(motion)
-    robot = model.robot
+    robot = model.robot if robot is None else robot
     if reference is None:
         reference = make_reference(robot.model, motion, dt=dt, duration=duration)
     elif reference.motion.name != motion.name or not np.isclose(reference.t[1] - reference.t[0], dt):
-        raise InputError("the given reference was made for another motion or time step")
+        raise InputError("the given reference was made for another motion or time step; "
+                         "make it with make_reference(robot.model, motion, dt=dt)")
+    elif duration is not None and not np.isclose(reference.t[-1], duration, atol=dt / 2):
+        raise InputError(f"the given reference lasts {reference.t[-1]:g} s, not duration={duration:g} s")
     stand = Stand(robot.model, dt=dt, torque_limit=torque_limit, armature=armature)
     if controller is None:
         controller = SafetyController(model, torque_limit=stand.torque_limit)
@@ -216,7 +223,7 @@ def simulate(
         joint_names=list(robot.joint_names),
     )
     min_model = dict(zip(model.pair_names, d_log.min(axis=0).tolist()))
-    closest = int(np.argmin(d_log.min(axis=0)))
+    closest = int(np.argmin(d_log.min(axis=0) / np.maximum(controller.d0, 1e-12)))  # relative to d0: units differ
     mesh_by_pair = gt.min_distance_by_pair()
     active_steps = {name: int(c) for name, c in zip(model.pair_names, active_log.sum(axis=0)) if c > 0}
     extras = {
@@ -230,10 +237,12 @@ def simulate(
         "first_collision_time": float(reference.t[np.argmax(hit_log)]) if hit_log.any() else None,
         "min_mesh_distance_pair": min(mesh_by_pair, key=mesh_by_pair.get) if mesh_by_pair else None,
         "min_mesh_distance_by_pair": {k: round(v, 6) for k, v in sorted(mesh_by_pair.items(), key=lambda kv: kv[1])},
+        "min_mesh_distance_by_body_pair": {k: round(v, 6) for k, v in
+                                           sorted(gt.min_distance_by_body_pair().items(), key=lambda kv: kv[1])},
         "mesh_distance_cap": distance_cap if mesh_distances else None,
         "mesh_distance_tolerance": distance_tolerance if mesh_distances else None,
         "mesh_distance_calls": gt.distance_calls,
-        "min_model_distance_pair": model.pair_names[closest],
+        "closest_model_pair": model.pair_names[closest],  # smallest min distance / d0
         "active_steps": active_steps,
         "tracking_rmse_unit": "rad",
         "tracking_steps": int(mask.sum()),
