@@ -83,6 +83,43 @@ def cmd_fit_capsules(args) -> int:
     return 0
 
 
+def _read_q(args, nq_options) -> np.ndarray:
+    from hybrid_collision.errors import InputError
+
+    if (args.q is None) == (args.q_file is None):
+        raise InputError("give the configuration with --q V1 V2 ... or --q-file FILE (.npy or text, one q per row)")
+    if args.q is not None:
+        return np.array(args.q, dtype=float)
+    try:
+        if args.q_file.endswith(".npy"):
+            return np.load(args.q_file, allow_pickle=False)
+        return np.loadtxt(args.q_file, ndmin=2, delimiter=None)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read configurations from {args.q_file!r}: {exc}") from None
+
+
+def cmd_evaluate(args) -> int:
+    from hybrid_collision.model import load_model
+
+    model = load_model(args.model)
+    q = model.robot_q(_read_q(args, None), "q")
+    out = model.evaluate(q, jacobians=args.jacobian)
+    if args.json:
+        _print_json(out.as_dict(jacobians=args.jacobian))
+        return 0
+    d = np.atleast_2d(out.distances)
+    for i, row in enumerate(d):
+        if len(d) > 1:
+            print(f"configuration {i}:")
+        for k, name in enumerate(out.pair_names):
+            flag = "  COLLISION" if row[k] <= 0 else ""
+            print(f"  {name:<45s} {row[k]: .6f} {out.units[k]}{flag}")
+            if args.jacobian:
+                jac = np.atleast_3d(out.jacobians.reshape(-1, len(out.pair_names), model.nq))[i, k]
+                print("      J = [" + ", ".join(f"{x: .4f}" for x in jac) + "]")
+    return 0
+
+
 # ----------------------------------------------------------------------------------------------
 
 
@@ -102,6 +139,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("robot", metavar="ROBOT", help="built-in config name (e.g. solo12) or a TOML path")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_fit_capsules)
+    p = sub.add_parser("evaluate", help="distances (and Jacobians) of every pair at q")
+    p.add_argument("model", metavar="MODEL", help="built-in model name (e.g. solo12) or a model file")
+    p.add_argument("--q", type=float, nargs="+", metavar="V",
+                   help="one configuration: the actuated joints (or a full floating-base q)")
+    p.add_argument("--q-file", metavar="FILE", help="configurations, one per row (.npy or text)")
+    p.add_argument("--jacobian", action="store_true", help="also the Jacobian rows (w.r.t. joint velocities)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_evaluate)
     return parser
 
 
