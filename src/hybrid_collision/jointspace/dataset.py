@@ -1,0 +1,294 @@
+"""Joint-space datasets: labelled configurations, the sampled surface, a test grid; one .npz file.
+
+Rows of ``q``: first ``n_random`` uniform random configurations, then the ``n_surface``
+surface points (d = 0 there, eq. 4; their ``jacobian`` is the surface normal towards free
+space, their ``in_collision`` the oracle's label of the point itself). Labels: ``d`` = dS
+(eq. 6, rad), ``jacobian`` = JS (eq. 7), ``witness`` = qw. File layout: DESIGN §6.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hybrid_collision.errors import InputError, ModelFileError
+from hybrid_collision.jointspace.box import JointBox
+from hybrid_collision.jointspace.grid import JointSpaceGrid, grid_axes, grid_points, surface_coverage
+from hybrid_collision.jointspace.oracle import CHUNK_SIZE, CollisionOracle
+from hybrid_collision.jointspace.pair import JointSpacePair
+from hybrid_collision.jointspace.sampling import sample_surface
+from hybrid_collision.jointspace.signed_distance import SurfaceDistance, surface_normals
+
+FORMAT = "hybrid-collision/jointspace-dataset"
+FORMAT_VERSION = 1
+
+_ROW_ARRAYS = ("q", "d", "jacobian", "in_collision", "witness")
+_SURFACE_ARRAYS = ("surface", "surface_inside", "surface_outside", "surface_normal")
+
+
+@dataclass
+class JointSpaceDataset:
+    """Labelled joint-space data of one close pair (see module doc). ``meta`` is plain JSON."""
+
+    q: np.ndarray
+    d: np.ndarray
+    jacobian: np.ndarray
+    in_collision: np.ndarray
+    witness: np.ndarray
+    surface: np.ndarray
+    surface_inside: np.ndarray
+    surface_outside: np.ndarray
+    surface_normal: np.ndarray
+    meta: dict = field(default_factory=dict)
+    grid: JointSpaceGrid | None = None
+
+    @property
+    def n_random(self) -> int:
+        return int(self.meta["n_random"])
+
+    @property
+    def n_surface(self) -> int:
+        return int(self.surface.shape[0])
+
+    @property
+    def is_surface(self) -> np.ndarray:
+        """(N,) True on the rows that are surface points."""
+        mask = np.zeros(len(self.q), dtype=bool)
+        mask[self.n_random :] = True
+        return mask
+
+    @property
+    def joint_box(self) -> JointBox:
+        return JointBox.from_description(self.meta["box"], self.meta["periodic"])
+
+    def surface_distance(self) -> SurfaceDistance:
+        """The dS field of this dataset's surface (query any qR with a known collision flag)."""
+        return SurfaceDistance(self.surface, self.joint_box, normals=self.surface_normal)
+
+    def save(self, path) -> Path:
+        return save_dataset(self, path)
+
+
+# ---------------------------------------------------------------------------- sampling
+def _progress_bar(progress, desc: str):
+    from tqdm import tqdm
+
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    return tqdm(desc=desc, unit="cfg", file=sys.stderr, disable=not show, leave=False, dynamic_ncols=True)
+
+
+def label_grid(oracle: CollisionOracle, field: SurfaceDistance, resolution) -> JointSpaceGrid:
+    """Exact collision labels and dS on a uniform grid over the pair's box (module grid)."""
+    axes = grid_axes(oracle.pair.joint_box, resolution)
+    q = grid_points(axes)
+    flags = oracle.in_collision(q)
+    d = field.signed(q, flags).d
+    shape = tuple(len(a) for a in axes)
+    return JointSpaceGrid(axes=axes, in_collision=flags.reshape(shape), d=d.reshape(shape))
+
+
+def _count(value, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or int(value) != value or value < minimum:
+        raise InputError(f"{name} must be an integer ≥ {minimum}, got {value!r}")
+    return int(value)
+
+
+def sample_dataset(
+    pair: JointSpacePair,
+    n_random: int,
+    n_surface: int,
+    seed: int = 0,
+    tolerance: float = 1e-3,
+    jobs: int = 1,
+    grid=None,
+    progress: bool | None = None,
+    chunk_size: int = CHUNK_SIZE,
+) -> JointSpaceDataset:
+    """Sample a joint-space dataset: ``n_random`` uniform configurations + ``n_surface`` surface
+    points (eq. 4, bisection to ``tolerance`` rad), dS / JS / qw labels (eq. 5–7), optionally a
+    ``grid`` (resolution: int or one per joint) labelled with collision + dS.
+
+    ``jobs`` worker processes check configurations, ``chunk_size`` at a time (same ``seed`` →
+    same arrays for any ``jobs`` and ``chunk_size``).
+    ``progress``: tqdm bar on stderr; None = only when stderr is a terminal.
+    """
+    if not isinstance(pair, JointSpacePair):
+        raise InputError(f"pair must be a JointSpacePair, got {type(pair).__name__}")
+    n_random = _count(n_random, "n_random", 2)
+    n_surface = _count(n_surface, "n_surface", 1)
+    seed = _count(seed, "seed", 0)
+    if not (isinstance(tolerance, (int, float)) and np.isfinite(tolerance) and tolerance > 0):
+        raise InputError(f"tolerance must be a positive number of radians, got {tolerance!r}")
+    start = time.perf_counter()
+    timings = {}
+    rng = np.random.default_rng(seed)
+    oracle = CollisionOracle(pair, jobs=jobs, chunk_size=chunk_size)
+    box = pair.joint_box
+    bar = _progress_bar(progress, f"sampling {pair.name}")
+    oracle.progress = bar
+    try:
+        t = time.perf_counter()
+        bar.set_postfix_str("random")
+        q_rand = pair.uniform(n_random, rng)
+        c_rand = oracle.in_collision(q_rand)
+        timings["label_random"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        bar.set_postfix_str("surface")
+        found = sample_surface(oracle, q_rand, c_rand, n_surface, rng, tolerance)
+        c_surf = oracle.in_collision(found.surface)
+        normals = surface_normals(found.surface, box, found.inside, found.outside)
+        timings["surface"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        field_ = SurfaceDistance(found.surface, box, normals=normals, workers=jobs)
+        sd = field_.signed(q_rand, c_rand)
+        timings["distance"] = time.perf_counter() - t
+
+        grid_data = None
+        if grid is not None:
+            t = time.perf_counter()
+            bar.set_postfix_str("grid")
+            grid_data = label_grid(oracle, field_, grid)
+            timings["grid"] = time.perf_counter() - t
+    finally:
+        bar.close()
+    m = len(found.surface)
+    meta = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        **pair.describe(),
+        "seed": seed,
+        "n_random": n_random,
+        "n_surface": m,
+        "tolerance": float(tolerance),
+        "jobs": int(jobs),
+        "oracle_calls": int(oracle.calls),
+        "seconds": time.perf_counter() - start,
+        "timings": timings,
+        "sampling": {k: (float(v) if isinstance(v, float) else int(v)) for k, v in found.stages.items()},
+        "fraction_in_collision": float(c_rand.mean()),
+    }
+    if grid_data is not None:
+        meta["grid_shape"] = list(grid_data.shape)
+        meta["coverage"] = surface_coverage(grid_data, found.surface, box)
+    return JointSpaceDataset(
+        q=np.concatenate([q_rand, found.surface]),
+        d=np.concatenate([sd.d, np.zeros(m)]),
+        jacobian=np.concatenate([sd.jacobian, normals]),
+        in_collision=np.concatenate([c_rand, c_surf]),
+        witness=np.concatenate([sd.witness, found.surface]),
+        surface=found.surface,
+        surface_inside=found.inside,
+        surface_outside=found.outside,
+        surface_normal=normals,
+        meta=meta,
+        grid=grid_data,
+    )
+
+
+# ---------------------------------------------------------------------------- file format
+def save_dataset(dataset: JointSpaceDataset, path) -> Path:
+    """Write ``dataset`` to ``path`` (.npz, no pickle; the name is kept as given)."""
+    path = Path(path)
+    arrays = {name: np.asarray(getattr(dataset, name)) for name in _ROW_ARRAYS + _SURFACE_ARRAYS}
+    meta = dict(dataset.meta)
+    meta["format"], meta["format_version"] = FORMAT, FORMAT_VERSION
+    if dataset.grid is not None:
+        meta["grid_shape"] = list(dataset.grid.shape)
+        arrays["grid_in_collision"] = dataset.grid.in_collision
+        arrays["grid_d"] = dataset.grid.d
+        for i, ax in enumerate(dataset.grid.axes):
+            arrays[f"grid_axis{i}"] = np.asarray(ax)
+    else:
+        meta.pop("grid_shape", None)
+    arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
+    try:
+        with open(path, "wb") as fh:
+            np.savez(fh, **arrays)
+    except OSError as exc:
+        raise ModelFileError(f"cannot write dataset {str(path)!r}: {exc}") from None
+    return path
+
+
+def _fail(path, why: str) -> ModelFileError:
+    return ModelFileError(
+        f"{str(path)!r} is not a valid joint-space dataset: {why}. "
+        "Re-create it with `hybrid-collision sample` (or sample_dataset(...).save(path))"
+    )
+
+
+def load_dataset(path) -> JointSpaceDataset:
+    """Read a dataset written by :func:`save_dataset`; any damage raises :class:`ModelFileError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelFileError(f"dataset file not found: {str(path)!r}; check the path")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            if not hasattr(npz, "files"):
+                raise _fail(path, "it is a single .npy array, not an .npz archive")
+            raw = {name: npz[name] for name in npz.files}
+    except ModelFileError:
+        raise
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, RuntimeError) as exc:
+        raise _fail(path, f"unreadable or truncated archive ({type(exc).__name__}: {exc})") from None
+    if "meta" not in raw:
+        raise _fail(path, "no 'meta' entry")
+    try:
+        meta = json.loads(str(raw["meta"]))
+    except (TypeError, ValueError) as exc:
+        raise _fail(path, f"'meta' is not JSON ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise _fail(path, f"'meta' does not name the format {FORMAT!r}")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise ModelFileError(
+            f"dataset {str(path)!r} has format version {meta.get('format_version')!r}; this hybrid-collision "
+            f"reads version {FORMAT_VERSION}. Re-sample it with this version (`hybrid-collision sample`)"
+        )
+    for key in ("joints", "box", "periodic", "n_random"):
+        if key not in meta:
+            raise _fail(path, f"'meta' lacks {key!r}")
+    missing = [n for n in _ROW_ARRAYS + _SURFACE_ARRAYS if n not in raw]
+    if missing:
+        raise _fail(path, f"missing arrays {missing}")
+    k = len(meta["joints"])
+    for name in ("q", "surface"):
+        if raw[name].ndim != 2:
+            raise _fail(path, f"array {name!r} has shape {raw[name].shape}, expected (rows, {k})")
+    n, m = raw["q"].shape[0], raw["surface"].shape[0]
+    expect = {
+        "q": (n, k), "d": (n,), "jacobian": (n, k), "in_collision": (n,), "witness": (n, k),
+        "surface": (m, k), "surface_inside": (m, k), "surface_outside": (m, k), "surface_normal": (m, k),
+    }
+    for name, shape in expect.items():
+        arr = raw[name]
+        if arr.shape != shape:
+            raise _fail(path, f"array {name!r} has shape {arr.shape}, expected {shape}")
+        want = np.bool_ if name == "in_collision" else np.float64
+        if arr.dtype != want:
+            raise _fail(path, f"array {name!r} has dtype {arr.dtype}, expected {np.dtype(want)}")
+        if want is np.float64 and not np.all(np.isfinite(arr)):
+            raise _fail(path, f"array {name!r} holds NaN or inf")
+    if not 0 <= int(meta["n_random"]) <= n or n - int(meta["n_random"]) != m:
+        raise _fail(path, f"meta n_random={meta['n_random']} does not match {n} rows and {m} surface points")
+    grid = None
+    if "grid_shape" in meta:
+        shape = tuple(meta["grid_shape"])
+        names = ["grid_in_collision", "grid_d"] + [f"grid_axis{i}" for i in range(k)]
+        if len(shape) != k or any(name not in raw for name in names):
+            raise _fail(path, "grid entries incomplete")
+        axes = [raw[f"grid_axis{i}"] for i in range(k)]
+        if tuple(len(a) for a in axes) != shape or raw["grid_in_collision"].shape != shape or raw["grid_d"].shape != shape:
+            raise _fail(path, "grid arrays do not match meta grid_shape")
+        if raw["grid_in_collision"].dtype != np.bool_:
+            raise _fail(path, "grid_in_collision is not bool")
+        grid = JointSpaceGrid(axes=axes, in_collision=raw["grid_in_collision"], d=raw["grid_d"])
+    return JointSpaceDataset(
+        **{name: raw[name] for name in _ROW_ARRAYS + _SURFACE_ARRAYS}, meta=meta, grid=grid
+    )

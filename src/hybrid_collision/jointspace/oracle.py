@@ -1,0 +1,177 @@
+"""Ground truth: exact mesh collision and distance between two bodies (coal through Pinocchio).
+
+The oracle answers for batches of subspace configurations qR (N, k); every other joint is held
+at the pair's ``q_rest``. One *oracle call* = one configuration checked. With ``jobs > 1`` the
+batch is cut into fixed-size chunks, spread over worker processes with joblib and put back in
+order: the answer (and the call count) does not depend on ``jobs``.
+"""
+
+from __future__ import annotations
+
+import json
+import uuid
+
+import numpy as np
+import pinocchio as pin
+
+from hybrid_collision.errors import InputError
+from hybrid_collision.jointspace.pair import JointSpacePair
+from hybrid_collision.robot import load_robot
+
+#: Configurations per chunk sent to a worker (fixed: results never depend on ``jobs``).
+CHUNK_SIZE = 4096
+
+
+class _LocalOracle:
+    """Pinocchio/coal state for one process: a geometry model holding only the A×B pairs."""
+
+    def __init__(self, pair: JointSpacePair):
+        robot = pair.robot
+        self.pair = pair
+        self.model = robot.model
+        self.data = self.model.createData()
+        source = robot.collision_model
+        geom = pin.GeometryModel()
+        local = {}
+        for gid in pair.geometry_ids_a + pair.geometry_ids_b:
+            local[gid] = geom.addGeometryObject(source.geometryObjects[gid])
+        for a in pair.geometry_ids_a:
+            for b in pair.geometry_ids_b:
+                geom.addCollisionPair(pin.CollisionPair(local[a], local[b]))
+        self.geom = geom
+        self.geom_data = pin.GeometryData(geom)
+        self.pool = pin.GeometryPool(self.model, geom, 1) if hasattr(pin, "GeometryPool") else None
+
+    def in_collision(self, qr: np.ndarray) -> np.ndarray:
+        q = self.pair.full_q(qr)
+        if q.shape[0] == 0:
+            return np.zeros(0, dtype=bool)
+        if self.pool is not None:
+            out = pin.computeCollisionsInParallel(1, self.pool, np.asfortranarray(q.T), True)
+            return np.asarray(out, dtype=bool).copy()
+        return np.array(
+            [pin.computeCollisions(self.model, self.data, self.geom, self.geom_data, qi, True) for qi in q],
+            dtype=bool,
+        )
+
+    def distance(self, qr: np.ndarray) -> np.ndarray:
+        q = self.pair.full_q(qr)
+        out = np.empty(q.shape[0])
+        for i, qi in enumerate(q):
+            pin.computeDistances(self.model, self.data, self.geom, self.geom_data, qi)
+            out[i] = min(r.min_distance for r in self.geom_data.distanceResults)
+        return out
+
+
+# One local oracle per (pair spec) and process: worker processes build it once and keep it.
+_CACHE: dict[str, _LocalOracle] = {}
+
+
+def _rebuild_pair(spec: dict, robot) -> JointSpacePair:
+    if robot is None:
+        source = spec["source"]
+        if "example_robot_data" in source:
+            robot = load_robot(source["example_robot_data"])
+        else:
+            robot = load_robot(urdf=source["urdf"], srdf=source.get("srdf"), package_dirs=source.get("package_dirs"))
+    return JointSpacePair(
+        robot=robot,
+        bodies_a=spec["bodies_a"],
+        bodies_b=spec["bodies_b"],
+        joints=spec["joints"],
+        box=np.array(spec["box"]),
+        q_rest=np.array(spec["q_rest"]),
+        name=spec["pair"],
+    )
+
+
+def _worker(key: str, spec: dict, robot, method: str, chunk: np.ndarray) -> np.ndarray:
+    local = _CACHE.get(key)
+    if local is None:
+        local = _CACHE[key] = _LocalOracle(_rebuild_pair(spec, robot))
+    return getattr(local, method)(chunk)
+
+
+class CollisionOracle:
+    """Exact mesh collision (boolean) and distance of a :class:`JointSpacePair`, batched.
+
+    ``in_collision(qr)`` → (N,) bool, ``distance(qr)`` → (N,) metres (0 when touching or
+    penetrating: coal's mesh–mesh distance). ``calls`` counts configurations checked.
+    Picklable: a worker process rebuilds the robot from ``robot.source`` (or unpickles it).
+    """
+
+    def __init__(self, pair: JointSpacePair, jobs: int = 1, chunk_size: int = CHUNK_SIZE):
+        if not isinstance(pair, JointSpacePair):
+            raise InputError(f"pair must be a JointSpacePair, got {type(pair).__name__}")
+        if int(jobs) != jobs or jobs < 1:
+            raise InputError(f"jobs must be a positive integer, got {jobs!r}")
+        if int(chunk_size) != chunk_size or chunk_size < 1:
+            raise InputError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+        self.pair = pair
+        self.jobs = int(jobs)
+        self.chunk_size = int(chunk_size)
+        self.calls = 0
+        self.distance_calls = 0
+        self.progress = None  # optional tqdm bar, advanced by the number of configurations checked
+        spec = pair.describe()
+        self._spec = spec
+        # The robot travels to workers only when it cannot be rebuilt from its source.
+        self._ship_robot = not ({"example_robot_data"} & spec["source"].keys() or "urdf" in spec["source"])
+        token = uuid.uuid4().hex if self._ship_robot else ""
+        self._key = json.dumps(spec, sort_keys=True) + token
+        self._local = _LocalOracle(pair)
+        _CACHE.setdefault(self._key, self._local)
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_local"] = None
+        state["progress"] = None
+        if not self._ship_robot:
+            state["pair"] = None
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        if self.pair is None:
+            self.pair = _rebuild_pair(self._spec, None)
+        self._local = _CACHE.get(self._key) or _CACHE.setdefault(self._key, _LocalOracle(self.pair))
+
+    # ------------------------------------------------------------------ batched queries
+    def _run(self, method: str, qr) -> np.ndarray:
+        qr = self.pair.check_qr(qr)
+        n = qr.shape[0]
+        chunks = [qr[i : i + self.chunk_size] for i in range(0, n, self.chunk_size)]
+        if self.jobs == 1 or len(chunks) < 2:
+            parts = []
+            for c in chunks:
+                parts.append(getattr(self._local, method)(c))
+                if self.progress is not None:
+                    self.progress.update(len(c))
+        else:
+            from joblib import Parallel, delayed
+
+            robot = self.pair.robot if self._ship_robot else None
+            parallel = Parallel(n_jobs=self.jobs, backend="loky", return_as="generator")
+            parts = []
+            for c, part in zip(chunks, parallel(delayed(_worker)(self._key, self._spec, robot, method, c) for c in chunks)):
+                parts.append(part)
+                if self.progress is not None:
+                    self.progress.update(len(c))
+        if not parts:
+            return np.zeros(0, dtype=bool if method == "in_collision" else float)
+        return np.concatenate(parts)
+
+    def in_collision(self, qr) -> np.ndarray:
+        """(N, k) subspace configurations → (N,) True where some A×B geometry pair collides."""
+        out = self._run("in_collision", qr)
+        self.calls += out.shape[0]
+        return out
+
+    def distance(self, qr) -> np.ndarray:
+        """(N, k) → (N,) minimum mesh distance over the A×B pairs (m), 0 in contact/collision.
+
+        About 0.5 ms per configuration (mesh distance): meant for figures and checks.
+        """
+        out = self._run("distance", qr)
+        self.distance_calls += out.shape[0]
+        return out
