@@ -1,0 +1,138 @@
+"""Approximator files: ``.npz`` of float arrays + one JSON ``meta`` string, no pickle.
+
+``meta`` holds the format name and version, the method, its hyper-parameters, the input box and
+periodicity, the offset, and a SHA-256 over the meta and every array, so a modified, truncated or
+mixed-up file is refused with :class:`~hybrid_collision.errors.ModelFileError`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hybrid_collision.approximators.base import REGISTRY, Approximator
+from hybrid_collision.approximators.features import FeatureMap, check_box_periodic
+from hybrid_collision.errors import InputError, ModelFileError
+
+FORMAT = "hybrid-collision/approximator"
+FORMAT_VERSION = 1
+
+
+def _ensure_registered() -> None:
+    # the subclasses register themselves on import
+    from hybrid_collision.approximators import fourier, mlp, svr  # noqa: F401
+
+
+def state_digest(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 of the canonical JSON of ``meta`` (without ``sha256``) and every array."""
+    h = hashlib.sha256()
+    body = {k: v for k, v in meta.items() if k != "sha256"}
+    h.update(json.dumps(body, sort_keys=True, allow_nan=False).encode())
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def approximator_from_state(meta: dict[str, Any], arrays: dict[str, np.ndarray], where: str = "file") -> Approximator:
+    """Rebuild an approximator from :meth:`Approximator.to_state` output (raises ModelFileError)."""
+    _ensure_registered()
+    method = meta.get("method")
+    if method not in REGISTRY:
+        raise ModelFileError(
+            f"{where}: unknown approximator method {method!r}; this version knows {sorted(REGISTRY)}"
+        )
+    cls = REGISTRY[method]
+    try:
+        approx = cls(**meta["params"])
+        approx.features_ = FeatureMap(*check_box_periodic(meta["periodic"], meta["box"]))
+        offset = meta["offset"]
+        if isinstance(offset, bool) or not isinstance(offset, (int, float)) or not np.isfinite(offset):
+            raise ModelFileError(f"{where}: offset must be a finite number, got {offset!r}")
+        approx.offset = float(offset)
+        approx._set_state(meta["state"], arrays)
+    except ModelFileError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise ModelFileError(f"{where}: inconsistent {method} approximator content ({type(exc).__name__}: {exc})") from None
+    return approx
+
+
+def save_approximator(approx: Approximator, path) -> Path:
+    """Write ``approx`` to ``path`` (exactly that name; written atomically)."""
+    meta, arrays = approx.to_state()
+    meta = {"format": FORMAT, "format_version": FORMAT_VERSION, **meta}
+    for name, a in arrays.items():
+        if not isinstance(a, np.ndarray) or a.dtype.kind not in "fiub":
+            raise InputError(f"array {name!r} must be a numeric numpy array")  # programming error guard
+    meta["sha256"] = state_digest(meta, arrays)
+    path = Path(path)
+    payload = dict(arrays)
+    payload["meta"] = np.array(json.dumps(meta, sort_keys=True, allow_nan=False))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **payload)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_state(path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Read and verify (format, version, checksum) an approximator file → (meta, arrays)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelFileError(f"approximator file {str(path)!r} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            contents = {name: npz[name] for name in npz.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+        raise ModelFileError(
+            f"{str(path)!r} is not a readable approximator file (corrupt or truncated .npz: {exc})"
+        ) from None
+    where = repr(str(path))
+    if "meta" not in contents:
+        raise ModelFileError(f"{where} has no 'meta' entry: not an approximator file written by hybrid-collision")
+    raw = contents.pop("meta")
+    try:
+        meta = json.loads(str(raw[()]))
+    except (json.JSONDecodeError, TypeError, ValueError, IndexError) as exc:
+        raise ModelFileError(f"{where}: its meta is not valid JSON ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+        raise ModelFileError(f"{where} is not an approximator file (format {got!r}, expected {FORMAT!r})")
+    version = meta.get("format_version")
+    if version != FORMAT_VERSION:
+        raise ModelFileError(
+            f"{where} has approximator format version {version!r}; this hybrid-collision reads version "
+            f"{FORMAT_VERSION}. Retrain it (`hybrid-collision train`) with this version"
+        )
+    if meta.get("sha256") != state_digest(meta, contents):
+        raise ModelFileError(
+            f"{where}: checksum mismatch — the file was modified or corrupted after it was written; "
+            "retrain or restore it"
+        )
+    return meta, contents
+
+
+def load_approximator(path, expected: type[Approximator] | None = None) -> Approximator:
+    """Load any approximator saved with :meth:`Approximator.save` (dispatches on its method)."""
+    meta, arrays = read_state(path)
+    if expected is not None and meta.get("method") != expected.method:
+        raise ModelFileError(
+            f"{str(path)!r} holds a {meta.get('method')!r} approximator, not {expected.method!r}; "
+            "use load_approximator(path) to load any method"
+        )
+    return approximator_from_state(meta, arrays, where=repr(str(path)))
+

@@ -1,0 +1,349 @@
+"""Multi-layer perceptron approximator (paper §III-C-3).
+
+``d(q) = W_L ᵀ tanh(… tanh(W_1ᵀ x(q) + b_1) …) + b_L`` with ``x(q)`` the cos/sin input map
+(:mod:`~hybrid_collision.approximators.features`), any number of tanh hidden layers and a linear
+output. Trained by scikit-learn's ``MLPRegressor`` with full-batch L-BFGS; the weights are then
+copied out (the target standardisation folded into the last layer), so evaluation, gradient and
+CasADi expression are this module's own and exact for any depth.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from typing import Any, Sequence
+
+import casadi
+import numpy as np
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.neural_network import MLPRegressor
+from threadpoolctl import threadpool_limits
+from tqdm.auto import tqdm
+
+from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
+from hybrid_collision.errors import InputError, ModelFileError
+
+SELECTIONS = ("conservative", "rmse")
+
+
+def _hidden_tuple(hidden) -> tuple[int, ...]:
+    if isinstance(hidden, (int, np.integer)) and not isinstance(hidden, bool):
+        hidden = (int(hidden),)
+    try:
+        out = tuple(int(h) for h in hidden)
+    except (TypeError, ValueError):
+        raise InputError(f"hidden must be a list of layer widths, e.g. [8] or [48, 18], got {hidden!r}") from None
+    if not out or any(h < 1 for h in out) or any(float(h) != float(g) for h, g in zip(out, hidden)):
+        raise InputError(f"hidden must be a non-empty list of positive integers, got {hidden!r}")
+    return out
+
+
+def parse_architecture(arch: str) -> tuple[int, tuple[int, ...]]:
+    """``"[4,8,1]"`` → (4, (8,)): input width (cos/sin features) and hidden widths."""
+    try:
+        sizes = [int(s) for s in arch.strip().strip("[]").split(",")]
+    except (AttributeError, ValueError):
+        raise InputError(f"architecture must look like '[4,8,1]', got {arch!r}") from None
+    if len(sizes) < 3 or sizes[-1] != 1 or min(sizes) < 1:
+        raise InputError(f"architecture must be [inputs, hidden..., 1] with ≥ 1 hidden layer, got {arch!r}")
+    return sizes[0], tuple(sizes[1:-1])
+
+
+def conservative_score(raw: np.ndarray, d: np.ndarray) -> float:
+    """Lost-range proxy on labelled samples: shift so that no d ≤ 0 sample is predicted free, then
+    the fraction of d > 0 samples predicted in collision (lower is better)."""
+    coll = d <= 0.0
+    if not np.any(coll) or np.all(coll):
+        return float("nan")
+    offset = raw[coll].max()
+    return float(np.mean(raw[~coll] - offset <= 0.0))
+
+
+class MLPApproximator(Approximator):
+    """tanh MLP on ``[cos q, sin q]`` (scaled q for bounded joints), L-BFGS full batch.
+
+    Parameters
+    ----------
+    hidden: widths of the hidden layers, e.g. ``(8,)``, ``(20,)``, ``(48, 18)``.
+    periodic, box: per-joint periodicity and [low, high] box (default: all periodic, [-π, π]).
+    alpha: L2 penalty of ``MLPRegressor`` (0 = plain squared error, the paper's loss).
+    max_iter: total L-BFGS iterations per restart (run in chunks of ``chunk`` with warm start, so
+        the progress bar can move; the chunking is part of the deterministic recipe).
+    tol: L-BFGS gradient tolerance (``MLPRegressor.tol``).
+    seed: ``random_state`` of the weight initialisation; restart r uses ``seed + r``.
+    standardize: fit the standardised target (its mean/std folded back into the output layer).
+    clip: ``(low, high)`` saturation of the target (either may be None): the fit approximates
+        ``clip(d, low, high)``, putting the network's capacity near the surface. The prediction is
+        then only faithful inside (low, high).
+    n_restarts: independent initialisations; the best by ``selection`` on the selection set is kept.
+    selection: ``"conservative"`` (lost-range proxy: offset from the d ≤ 0 samples, fraction of
+        d > 0 samples then predicted in collision) or ``"rmse"``.
+    validation_fraction: share of the samples held out (seeded) to score restarts; 0 scores on
+        the training samples themselves (tiny nets hardly overfit).
+    refine_rounds: rounds of *boundary reweighting* after the first fit (0 = off). Each round
+        takes the conservative threshold τ = max prediction over the d ≤ 0 samples, multiplies
+        by ``refine_factor`` the weight of every sample on the wrong side of τ ± ``refine_margin``
+        (colliding with prediction > τ − margin, free with prediction < τ + margin) and continues
+        L-BFGS for ``refine_iter`` iterations from the current weights. It spends capacity where
+        the lost range is decided — the max error on the colliding side and the free points that
+        the shift would swallow — instead of on the RMSE.
+    chunk: L-BFGS iterations per warm-started ``MLPRegressor.fit`` call.
+    progress: show a tqdm bar on stderr.
+    """
+
+    method = "mlp"
+
+    def __init__(
+        self,
+        hidden: Sequence[int] = (8,),
+        *,
+        periodic=None,
+        box=None,
+        alpha: float = 0.0,
+        max_iter: int = 2000,
+        tol: float = 1e-9,
+        seed: int = 0,
+        standardize: bool = True,
+        clip=None,
+        n_restarts: int = 1,
+        selection: str = "conservative",
+        validation_fraction: float = 0.0,
+        refine_rounds: int = 0,
+        refine_margin: float = 0.01,
+        refine_factor: float = 2.0,
+        refine_iter: int = 1000,
+        chunk: int = 500,
+        progress: bool = False,
+    ):
+        super().__init__(periodic=periodic, box=box)
+        self.hidden = _hidden_tuple(hidden)
+        self.alpha = float(alpha)
+        self.max_iter = int(max_iter)
+        self.tol = float(tol)
+        self.seed = int(seed)
+        self.standardize = bool(standardize)
+        self.clip = None if clip is None else clip_pair(clip)
+        self.n_restarts = int(n_restarts)
+        self.selection = str(selection)
+        self.validation_fraction = float(validation_fraction)
+        self.refine_rounds = int(refine_rounds)
+        self.refine_margin = float(refine_margin)
+        self.refine_factor = float(refine_factor)
+        self.refine_iter = int(refine_iter)
+        self.chunk = int(chunk)
+        self.progress = bool(progress)
+        if self.alpha < 0 or self.max_iter < 1 or self.tol <= 0 or self.n_restarts < 1 or self.chunk < 1:
+            raise InputError("need alpha ≥ 0, max_iter ≥ 1, tol > 0, n_restarts ≥ 1, chunk ≥ 1")
+        if self.refine_rounds < 0 or self.refine_margin < 0 or self.refine_factor < 1 or self.refine_iter < 1:
+            raise InputError("need refine_rounds ≥ 0, refine_margin ≥ 0, refine_factor ≥ 1, refine_iter ≥ 1")
+        if self.selection not in SELECTIONS:
+            raise InputError(f"selection must be one of {SELECTIONS}, got {selection!r}")
+        if not 0.0 <= self.validation_fraction < 1.0:
+            raise InputError(f"validation_fraction must be in [0, 1), got {validation_fraction!r}")
+        self.weights_: list[np.ndarray] = []
+        self.biases_: list[np.ndarray] = []
+        self.n_iter_: int = 0
+        self.restart_scores_: list[float] = []
+
+    @classmethod
+    def from_architecture(cls, arch: str, **kwargs) -> "MLPApproximator":
+        """Build from the paper's notation, e.g. ``"[4,20,1]"`` or ``"[6,48,18,1]"``."""
+        n_in, hidden = parse_architecture(arch)
+        approx = cls(hidden, **kwargs)
+        approx._arch_inputs = n_in
+        return approx
+
+    # -- training -------------------------------------------------------------------------
+    def target(self, d: np.ndarray) -> np.ndarray:
+        """The training target: ``d``, saturated by ``clip`` if set."""
+        return clip_target(d, self.clip)
+
+    def fit(self, q, d, sample_weight=None) -> "MLPApproximator":
+        """Fit on configurations ``q`` (N, k) and signed distances ``d`` (N,)."""
+        q, d, sample_weight = self._check_fit_data(q, d, sample_weight)
+        fm = self._setup_features(q.shape[1])
+        n_in = getattr(self, "_arch_inputs", None)
+        if n_in is not None and n_in != fm.n_features:
+            self.features_ = None
+            raise InputError(
+                f"architecture starts with {n_in} inputs but these joints give {fm.n_features} features "
+                f"(2 per periodic joint, 1 per bounded joint)"
+            )
+        x = fm.transform(q)
+        t = self.target(d)
+        mu, sigma = (float(t.mean()), float(t.std())) if self.standardize else (0.0, 1.0)
+        if sigma <= 0.0:
+            sigma = 1.0
+        y = (t - mu) / sigma
+
+        n = len(d)
+        if self.validation_fraction > 0 and self.n_restarts > 1:
+            perm = np.random.default_rng(self.seed).permutation(n)
+            n_val = max(1, int(round(self.validation_fraction * n)))
+            val, tr = perm[:n_val], np.sort(perm[n_val:])
+        else:
+            tr = val = np.arange(n)
+        sw_tr = None if sample_weight is None else sample_weight[tr]
+
+        best = None
+        self.restart_scores_ = []
+        bar = tqdm(
+            total=(self.max_iter + self.refine_rounds * self.refine_iter) * self.n_restarts,
+            desc=f"MLP {self._arch_string(fm.n_features)}",
+            disable=not self.progress,
+            file=sys.stderr,
+            leave=False,
+        )
+        # one BLAS thread: faster for these tiny matrices on a shared machine, and reproducible sums
+        with bar, threadpool_limits(1):
+            for r in range(self.n_restarts):
+                reg, n_iter = self._train_one(x[tr], y[tr], sw_tr, d[tr], (mu, sigma), self.seed + r, bar)
+                weights, biases = self._fold(reg, mu, sigma)
+                raw = self._forward(x[val], weights, biases)[0]
+                rmse = float(np.sqrt(np.mean((raw - t[val]) ** 2)))
+                if self.selection == "conservative":
+                    score = conservative_score(raw, d[val])
+                    key = (np.inf if np.isnan(score) else score, rmse)
+                else:
+                    score, key = rmse, (rmse, 0.0)
+                self.restart_scores_.append(float(score))
+                if best is None or key < best[0]:
+                    best = (key, weights, biases, n_iter)
+        _, self.weights_, self.biases_, self.n_iter_ = best
+        return self
+
+    def _train_one(self, x, y, sample_weight, d, scale, seed, bar) -> tuple[MLPRegressor, int]:
+        reg = MLPRegressor(
+            hidden_layer_sizes=self.hidden,
+            activation="tanh",
+            solver="lbfgs",
+            alpha=self.alpha,
+            tol=self.tol,
+            max_iter=self.chunk,
+            max_fun=10**9,
+            random_state=seed,
+            warm_start=True,
+        )
+        done = self._lbfgs(reg, x, y, sample_weight, self.max_iter, bar)
+        if self.refine_rounds:
+            w = np.ones(len(y)) if sample_weight is None else sample_weight / sample_weight.mean()
+            coll = d <= 0.0
+            mu, sigma = scale
+            for _ in range(self.refine_rounds):
+                if not coll.any() or coll.all():
+                    break
+                pred = reg.predict(x) * sigma + mu
+                tau = pred[coll].max()
+                wrong = (coll & (pred > tau - self.refine_margin)) | (~coll & (pred < tau + self.refine_margin))
+                w = np.where(wrong, w * self.refine_factor, w)
+                w /= w.mean()
+                done += self._lbfgs(reg, x, y, w, self.refine_iter, bar)
+        return reg, done
+
+    def _lbfgs(self, reg: MLPRegressor, x, y, sample_weight, n_iter: int, bar) -> int:
+        """Up to ``n_iter`` L-BFGS iterations in warm-started chunks; stops when a chunk converges."""
+        done = 0
+        while done < n_iter:
+            reg.max_iter = min(self.chunk, n_iter - done)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                reg.fit(x, y, sample_weight=sample_weight)
+            done += reg.n_iter_
+            bar.update(reg.n_iter_)
+            if reg.n_iter_ < reg.max_iter:  # converged (gtol / ftol) before the chunk's end
+                bar.update(n_iter - done)
+                break
+        return done
+
+    @staticmethod
+    def _fold(reg: MLPRegressor, mu: float, sigma: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        weights = [np.array(w, dtype=np.float64) for w in reg.coefs_]
+        biases = [np.array(b, dtype=np.float64) for b in reg.intercepts_]
+        weights[-1] = weights[-1] * sigma
+        biases[-1] = biases[-1] * sigma + mu
+        return weights, biases
+
+    # -- evaluation -----------------------------------------------------------------------
+    @staticmethod
+    def _forward(x, weights, biases) -> tuple[np.ndarray, list[np.ndarray]]:
+        acts = []
+        h = x
+        for w, b in zip(weights[:-1], biases[:-1]):
+            h = np.tanh(h @ w + b)
+            acts.append(h)
+        return (h @ weights[-1] + biases[-1])[:, 0], acts
+
+    def _raw(self, q):
+        return self._forward(self.features_.transform(q), self.weights_, self.biases_)[0]
+
+    def _grad(self, q):
+        _, acts = self._forward(self.features_.transform(q), self.weights_, self.biases_)
+        g = np.broadcast_to(self.weights_[-1][:, 0], acts[-1].shape)
+        for w, h in zip(self.weights_[-2::-1], acts[::-1]):
+            g = (g * (1.0 - h * h)) @ w.T
+        return self.features_.chain(q, g)
+
+    def _casadi_layers(self, q_col):
+        h = self.features_.to_casadi(q_col)
+        acts = []
+        for w, b in zip(self.weights_[:-1], self.biases_[:-1]):
+            h = casadi.tanh(casadi.mtimes(casadi.DM(w.T), h) + casadi.DM(b))
+            acts.append(h)
+        return h, acts
+
+    def _casadi_raw(self, q_col):
+        h, _ = self._casadi_layers(q_col)
+        return casadi.mtimes(casadi.DM(self.weights_[-1].T), h) + float(self.biases_[-1][0])
+
+    def _casadi_grad(self, q_col):
+        _, acts = self._casadi_layers(q_col)
+        g = casadi.DM(self.weights_[-1])
+        for w, h in zip(self.weights_[-2::-1], acts[::-1]):
+            g = casadi.mtimes(casadi.DM(w), g * (1.0 - h * h))
+        return self.features_.chain_to_casadi(q_col, g)
+
+    # -- description ----------------------------------------------------------------------
+    def _arch_string(self, n_features: int) -> str:
+        return "[" + ",".join(str(s) for s in (n_features, *self.hidden, 1)) + "]"
+
+    @property
+    def architecture(self) -> str:
+        return self._arch_string(self._require_fitted().n_features)
+
+    @property
+    def n_params(self) -> int:
+        self._require_fitted()
+        return int(sum(w.size + b.size for w, b in zip(self.weights_, self.biases_)))
+
+    def cost(self) -> tuple[int, int]:
+        fm = self._require_fitted()
+        sizes = [fm.n_features, *self.hidden, 1]
+        fwd = sum(2 * a * b for a, b in zip(sizes[:-1], sizes[1:]))
+        back = sum(2 * a * b for a, b in zip(sizes[:-2], sizes[1:-1])) + 3 * sum(self.hidden)
+        f_ops, f_trans = fm.cost()
+        return fwd + back + f_ops, sum(self.hidden) + f_trans
+
+    # -- persistence ----------------------------------------------------------------------
+    def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        arrays = {}
+        for i, (w, b) in enumerate(zip(self.weights_, self.biases_)):
+            arrays[f"W{i}"], arrays[f"b{i}"] = w, b
+        return {"n_layers": len(self.weights_), "n_iter": int(self.n_iter_)}, arrays
+
+    def _set_state(self, state, arrays) -> None:
+        n_layers = int(state["n_layers"])
+        sizes = [self.features_.n_features, *self.hidden, 1]
+        if n_layers != len(sizes) - 1:
+            raise ModelFileError(f"MLP file has {n_layers} layers but hidden={list(self.hidden)} needs {len(sizes) - 1}")
+        self.weights_, self.biases_ = [], []
+        for i in range(n_layers):
+            w, b = arrays[f"W{i}"], arrays[f"b{i}"]
+            if w.shape != (sizes[i], sizes[i + 1]) or b.shape != (sizes[i + 1],) or w.dtype != np.float64:
+                raise ModelFileError(
+                    f"MLP layer {i} has shapes {w.shape}/{b.shape}, expected {(sizes[i], sizes[i + 1])}/{(sizes[i + 1],)}"
+                )
+            if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+                raise ModelFileError(f"MLP layer {i} holds non-finite weights")
+            self.weights_.append(w)
+            self.biases_.append(b)
+        self.n_iter_ = int(state.get("n_iter", 0))
