@@ -42,3 +42,80 @@ def build_capsule_model(config: CollisionConfig, robot=None) -> HybridCollisionM
     validate_against_robot(config, robot)
     capsule_config = replace(config, joint_space_pairs=())
     return assemble_model(capsule_config, robot, body_capsules(robot, config), [])
+
+
+def _log(progress: bool | None, message: str) -> None:
+    import sys
+
+    if progress or (progress is None and sys.stderr.isatty()):
+        print(message, file=sys.stderr, flush=True)
+
+
+def build_model(
+    config: CollisionConfig | str,
+    seed: int = 0,
+    *,
+    jobs: int = 1,
+    progress: bool | None = None,
+    datasets: dict | None = None,
+) -> HybridCollisionModel:
+    """Fit the capsules, sample every joint-space pair, train and calibrate its approximator,
+    and assemble the model. Mirrored pairs (``mirror_of``) reuse their source's approximator.
+
+    ``datasets`` may hold already-sampled datasets by pair name (they are not re-sampled);
+    the sampled and trained results per pair are recorded in ``model.info``.
+    """
+    import time
+
+    from hybrid_collision.config import load_config
+    from hybrid_collision.learning import recalibrate_mirrored, sample_pair, train_pair
+
+    if not isinstance(config, CollisionConfig):
+        config = load_config(config)
+    robot = config.robot.load()
+    validate_against_robot(config, robot)
+    start = time.perf_counter()
+    capsules = body_capsules(robot, config)
+    _log(progress, f"capsules: {len(capsules)} bodies fitted ({time.perf_counter() - start:.1f} s)")
+    trained: dict[str, object] = {}
+    info: dict = {"seed": seed, "pairs": {}}
+    for pair in config.joint_space_pairs:
+        if pair.mirror_of is not None:
+            continue
+        t = time.perf_counter()
+        dataset = (datasets or {}).get(pair.name) or sample_pair(robot, pair, seed=seed, jobs=jobs, progress=progress)
+        t_sample = time.perf_counter() - t
+        result = train_pair(dataset, pair.approximator.method, pair.approximator.options, seed=seed,
+                            progress=bool(progress))
+        trained[pair.name] = result.approximator
+        summary = result.summary()
+        summary.update(sample_seconds=t_sample, train_seconds=time.perf_counter() - t - t_sample,
+                       oracle_calls=dataset.meta.get("oracle_calls"))
+        info["pairs"][pair.name] = summary
+        lost = result.metrics.lost_range_pct if result.metrics else float("nan")
+        fn = result.metrics.false_negatives if result.metrics else -1
+        _log(progress, f"{pair.name}: {result.approximator.architecture}, offset {result.calibration.offset:.4f} rad, "
+                       f"lost range {lost:.2f} %, grid false negatives {fn} "
+                       f"(sample {t_sample:.1f} s, train {summary['train_seconds']:.1f} s)")
+    for pair in config.joint_space_pairs:
+        if pair.mirror_of is None:
+            continue
+        t = time.perf_counter()
+        dataset = (datasets or {}).get(pair.name) or sample_pair(robot, pair, seed=seed, jobs=jobs, progress=progress)
+        options = pair.approximator.options
+        result = recalibrate_mirrored(trained[pair.mirror_of], dataset, pair.mirror_signs,
+                                      margin=options.get("margin", "auto"), safety=options.get("safety", 2.0))
+        trained[pair.name] = result.approximator
+        info["pairs"][pair.name] = {**result.summary(), "mirror_of": pair.mirror_of,
+                                    "sample_seconds": time.perf_counter() - t}
+        _log(progress, f"{pair.name}: mirror of {pair.mirror_of}, own offset {result.calibration.offset:.4f} rad")
+    learned = []
+    for pair in config.joint_space_pairs:
+        signs = np.array(pair.mirror_signs, dtype=float) if pair.mirror_of else np.ones(len(pair.joints))
+        learned.append(LearnedPair(
+            name=pair.name, joints=tuple(pair.joints),
+            indices=np.array([robot.joint_index(j) for j in pair.joints], dtype=int),
+            signs=signs, approximator=trained[pair.name], source=pair.mirror_of or pair.name,
+        ))
+    info["build_seconds"] = time.perf_counter() - start
+    return assemble_model(config, robot, capsules, learned, info=info)

@@ -165,7 +165,7 @@ class HybridCollisionModel:
             "learned_pairs": learned,
             "approximators": approximators,
             "torque_limit": self.torque_limit,
-            "info": self.info,
+            "info": json_safe(self.info),
         }
         return meta, arrays
 
@@ -186,6 +186,23 @@ class HybridCollisionModel:
             if os.path.exists(tmp):
                 os.unlink(tmp)
         return path
+
+
+def json_safe(value):
+    """``value`` with numpy scalars as Python numbers and non-finite floats as ``None`` (JSON)."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        return float(value) if np.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
 
 
 def _digest(meta: dict, arrays: dict[str, np.ndarray]) -> str:

@@ -1,0 +1,30 @@
+"""Small, fast variants of the built-in configs for tests (same pairs, fewer samples)."""
+
+import tomllib
+from importlib import resources
+
+from hybrid_collision.config import parse_config
+from hybrid_collision.jointspace.symmetry import LEG_SIGNS
+
+
+def builtin_dict(name: str) -> dict:
+    return tomllib.loads((resources.files("hybrid_collision") / "robots" / f"{name}.toml").read_text())
+
+
+def small_config(name: str = "solo12", *, n_random=3000, n_surface=600, grid=40, mirror=False, legs=None,
+                 hidden=(8,), max_iter=300):
+    data = builtin_dict(name)
+    pairs = []
+    for pair in data.get("joint_space_pairs", []):
+        leg = pair["joints"][0].split("_")[0]
+        if legs is not None and leg not in legs:
+            continue
+        pair.update(n_random=n_random, n_surface=n_surface, grid=grid)
+        pair["approximator"] = {"method": "mlp", "hidden": list(hidden), "max_iter": max_iter}
+        if mirror and name.startswith("solo12") and leg != "FL":
+            k = len(pair["joints"])
+            pair["mirror_of"] = "base_link:" + "+".join(b.replace(leg, "FL") for b in pair["bodies_b"])
+            pair["mirror_signs"] = list(LEG_SIGNS[leg][:k])
+        pairs.append(pair)
+    data["joint_space_pairs"] = pairs
+    return parse_config(data)
