@@ -120,6 +120,103 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def _progress(args) -> bool | None:
+    """Progress bars on stderr: on a terminal, never with --json or --quiet."""
+    return False if getattr(args, "json", False) or getattr(args, "quiet", False) else None
+
+
+def cmd_build(args) -> int:
+    from hybrid_collision.build import build_model
+    from hybrid_collision.config import load_config
+
+    model = build_model(load_config(args.robot), seed=args.seed, jobs=args.jobs, progress=_progress(args))
+    path = model.save(args.output)
+    summary = {"path": str(path), "pair_names": model.pair_names, "info": model.info}
+    if args.json:
+        from hybrid_collision.model import json_safe
+
+        _print_json(json_safe(summary))
+    else:
+        print(f"wrote {path}: {model}")
+        for name, pair in model.info.get("pairs", {}).items():
+            m = pair.get("metrics") or {}
+            print(f"  {name}: offset {pair['calibration']['offset']:.4f} rad, lost range "
+                  f"{m.get('lost_range_pct', float('nan')):.2f} %, grid false negatives {m.get('false_negatives', '?')}")
+    return 0
+
+
+def cmd_sample(args) -> int:
+    from hybrid_collision.config import load_config, validate_against_robot
+    from hybrid_collision.learning import sample_pair
+
+    config = load_config(args.robot)
+    pair = config.joint_space_pair(args.pair)
+    robot = config.robot.load()
+    validate_against_robot(config, robot)
+    dataset = sample_pair(robot, pair, seed=args.seed, jobs=args.jobs, progress=_progress(args),
+                          n_random=args.random, n_surface=args.surface, grid=args.grid is not None,
+                          grid_resolution=args.grid or None)
+    path = dataset.save(args.output)
+    figures = {}
+    if args.plot:
+        from pathlib import Path
+
+        from hybrid_collision.jointspace.figures import figure_cartesian_distance, figure_joint_space_distance
+        from hybrid_collision.learning import pair_from_config
+
+        out_dir = Path(args.plot)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        stem = pair.name.replace(":", "_").replace("+", "_")
+        jpair = pair_from_config(robot, pair)
+        if len(pair.joints) == 2:
+            figures["fig2"] = str(figure_cartesian_distance(out_dir / f"fig2_{stem}.png", jpair, jobs=args.jobs))
+        figures["fig3"] = str(figure_joint_space_distance(out_dir / f"fig3_{stem}.png", dataset, pair=jpair,
+                                                          resolution=None if dataset.grid is not None else 100))
+    meta = dataset.meta
+    out = {"path": str(path), "n_random": meta["n_random"], "n_surface": meta["n_surface"],
+           "seconds": meta["seconds"], "oracle_calls": meta["oracle_calls"],
+           "coverage": meta.get("coverage"), "figures": figures}
+    if args.json:
+        _print_json(out)
+    else:
+        print(f"wrote {path}: {out['n_random']} random + {out['n_surface']} surface points"
+              f"{' + grid ' + 'x'.join(map(str, meta['grid_shape'])) if 'grid_shape' in meta else ''} "
+              f"in {out['seconds']:.1f} s, {out['oracle_calls']} oracle calls")
+        for name, fig in figures.items():
+            print(f"  figure {name}: {fig}")
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from hybrid_collision.model import load_model
+    from hybrid_collision.simulation.figures import plot_simulation
+    from hybrid_collision.simulation.run import simulate
+
+    model = load_model(args.model)
+    options = {} if args.torque_limit is None else {"torque_limit": args.torque_limit}
+    result = simulate(model, args.motion, safety=not args.no_safety, duration=args.duration,
+                      progress=_progress(args) is not False, **options)
+    summary = result.summary()
+    if args.plot:
+        summary["plot"] = str(plot_simulation(result, args.plot))
+    if args.json:
+        from hybrid_collision.model import json_safe
+
+        _print_json(json_safe(summary))
+        return 0
+    print(f"motion {result.motion}, safety {'on' if result.safety else 'off'}: {result.steps} steps of 1 ms")
+    print(f"  steps in exact mesh collision: {result.collision_steps}"
+          + (f"  ({', '.join(sorted(result.collided_bodies))})" if result.collided_bodies else ""))
+    print(f"  min exact mesh distance:       {1e3 * result.min_mesh_distance:.2f} mm")
+    print(f"  max safety torque:             {result.max_safety_torque:.3f} N·m")
+    print(f"  tracking RMSE (outside the collision zone): {result.tracking_rmse:.4f} rad")
+    closest = sorted(result.min_model_distance.items(), key=lambda kv: kv[1])[:5]
+    print("  closest pairs (model distance): " + ", ".join(f"{k} {v:.4f}" for k, v in closest))
+    if args.plot:
+        print(f"  plot: {summary['plot']}")
+    return 0
+
+
 # ----------------------------------------------------------------------------------------------
 
 
@@ -147,6 +244,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jacobian", action="store_true", help="also the Jacobian rows (w.r.t. joint velocities)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_evaluate)
+    p = sub.add_parser("build", help="the whole pipeline (capsules, sampling, training, calibration) → one model file")
+    p.add_argument("robot", metavar="ROBOT", help="built-in config name (e.g. solo12) or a TOML path")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="model file to write (.npz)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every sampler and trainer (default 0)")
+    p.add_argument("--jobs", type=int, default=1, help="processes for the collision oracle (default 1)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_build)
+
+    p = sub.add_parser("sample", help="joint-space dataset of a close pair (surface sampling, signed distance)")
+    p.add_argument("robot", metavar="ROBOT", help="built-in config name (e.g. solo12) or a TOML path")
+    p.add_argument("--pair", required=True, metavar="NAME", help="joint-space pair, e.g. base_link:FL_UPPER_LEG")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="dataset file to write (.npz)")
+    p.add_argument("--random", type=int, metavar="N", help="random configurations (default: the config's)")
+    p.add_argument("--surface", type=int, metavar="M", help="surface points (default: the config's)")
+    p.add_argument("--grid", type=int, nargs="?", const=0, metavar="RES",
+                   help="also label a uniform test grid (RES per joint; default: the config's)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--jobs", type=int, default=1, help="processes for the collision oracle (default 1)")
+    p.add_argument("--plot", metavar="DIR", help="write the paper's Fig. 2/3 views of the dataset to DIR")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_sample)
+
+    p = sub.add_parser("simulate", help="a paper motion on the stand, with or without the safety layer")
+    p.add_argument("model", metavar="MODEL", help="built-in model name (e.g. solo12) or a model file")
+    p.add_argument("--motion", required=True, choices=["crossing-feet", "shoulder"])
+    p.add_argument("--no-safety", action="store_true", help="run the PD tracker alone")
+    p.add_argument("--duration", type=float, help="seconds to simulate (default: the motion's)")
+    p.add_argument("--torque-limit", type=float, help="per-joint actuator limit, N·m (default 2.7)")
+    p.add_argument("--plot", metavar="FILE", help="write paper Fig. 8/9-style plots (PNG)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_simulate)
     return parser
 
 
