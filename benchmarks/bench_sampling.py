@@ -21,6 +21,7 @@ import hybrid_collision as hc
 from hybrid_collision.jointspace.dataset import sample_dataset
 from hybrid_collision.jointspace.oracle import CollisionOracle
 from hybrid_collision.jointspace.presets import solo12_shoulder, talos_left_shoulder
+from hybrid_collision.jointspace.grid import connected_components
 from hybrid_collision.jointspace.sampling import surface_components
 
 CASES = {
@@ -37,8 +38,9 @@ def run_case(robot, name, dims, n_random, n_surface, grid, target, jobs, seed, o
     t = time.perf_counter()
     ds = sample_dataset(pair, n_random, n_surface, seed=seed, jobs=jobs, grid=grid, progress=None)
     seconds = time.perf_counter() - t
-    radius = 4 * ds.meta["sampling"]["spacing"]
-    _, n_comp = surface_components(ds.surface, ds.joint_box, radius)
+    # surface components: points linked within 0.15 rad (the two Solo12 sheets are > 0.4 rad apart)
+    _, n_comp = surface_components(ds.surface, ds.joint_box, 0.15)
+    _, n_coll = connected_components(ds.grid.in_collision, [False] * dims)
     row = {
         "case": name,
         "jobs": jobs,
@@ -51,6 +53,7 @@ def run_case(robot, name, dims, n_random, n_surface, grid, target, jobs, seed, o
         "timings": {k: round(v, 2) for k, v in ds.meta["timings"].items()},
         "coverage": ds.meta.get("coverage"),
         "surface_components": n_comp,
+        "grid_collision_components_unwrapped": n_coll,
         "fraction_in_collision": round(ds.meta["fraction_in_collision"], 4),
         "loadavg_before": [round(x, 2) for x in load_before],
         "loadavg_after": [round(x, 2) for x in os.getloadavg()],
@@ -67,7 +70,8 @@ def run_case(robot, name, dims, n_random, n_surface, grid, target, jobs, seed, o
                 row["fig2"] = str(figure_cartesian_distance(out / "solo12_FL_fig2.png", pair, resolution=200, jobs=jobs))
     if not quiet:
         print(f"{name}: {seconds:.1f} s (target {target} s), {row['oracle_calls']} oracle calls, "
-              f"coverage {row['coverage']}, {n_comp} surface components, stages {row['timings']}, "
+              f"coverage {row['coverage']}, {n_comp} surface components ({n_coll} collision components on the "
+              f"unwrapped grid), stages {row['timings']}, "
               f"load {row['loadavg_before']} → {row['loadavg_after']}")
     return row
 

@@ -120,3 +120,18 @@ def test_grid_axes(solo):
     assert grid_points(ax).shape == (40, 2)
     with pytest.raises(InputError, match="resolution"):
         grid_axes(pair.joint_box, 1)
+
+
+@pytest.mark.slow
+def test_full_size_2d_dataset(solo):
+    """DESIGN §9 sizes: 100k random + 5k surface points, 200² grid."""
+    from hybrid_collision.jointspace.sampling import surface_components
+
+    pair = solo12_shoulder(solo, "FL", 2)
+    ds = sample_dataset(pair, 100_000, 5_000, seed=0, grid=200, jobs=2, progress=False)
+    check_brackets(CollisionOracle(pair), ds.surface_inside, ds.surface_outside, ds.surface, pair.joint_box, TOL)
+    assert ds.meta["coverage"] >= 0.99
+    labels, n = surface_components(ds.surface, ds.joint_box, 0.15)
+    assert n == 2
+    for c in range(2):  # one sheet on each side of HAA = 0
+        assert len(np.unique(np.sign(ds.surface[labels == c, 0]))) == 1

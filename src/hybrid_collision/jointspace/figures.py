@@ -96,6 +96,9 @@ def figure_joint_space_distance(
             ax.set_title(f"{dataset.meta['pair']}: dS (rad)")
         else:
             ax.set_title(f"dS (rad), {joints[2]} = {value:.2f}")
+        ext = _extent(grid.axes)
+        ax.set_xlim(ext[0], ext[1])
+        ax.set_ylim(ext[2], ext[3])
         ax.set_xlabel(f"{joints[0]} (rad)")
         ax.set_ylabel(f"{joints[1]} (rad)")
     fig.colorbar(im, ax=panels[0].tolist(), label="dS (rad), < 0 in collision")

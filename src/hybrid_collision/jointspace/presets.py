@@ -32,14 +32,16 @@ def solo12_shoulder(robot: Robot, leg: str = "FL", dims: int = 2) -> JointSpaceP
 def talos_left_shoulder(robot: Robot, bodies_b=None, q_rest=None) -> JointSpacePair:
     """torso_2_link vs the left upper arm in (arm_left_1, 2, 3) within their URDF limits.
 
-    ``bodies_b`` defaults to arm_left_3_link + arm_left_4_link (upper arm and elbow, the
-    bodies that reach the torso); ``q_rest`` defaults to zeros except arm_left_4 (elbow) at
-    its upper limit 0, i.e. the arm straight — the longest reach.
+    ``bodies_b`` defaults to arm_left_2_link + arm_left_3_link: the links the three shoulder
+    joints move and nothing else. (arm_left_1_link is left out: its mesh overlaps the torso's
+    in every configuration — the SRDF disables that pair; links past the elbow depend on
+    arm_left_4, which is not in qR.) ``q_rest`` defaults to zeros: torso upright, elbow
+    straight (its upper limit). No side spans 2π: nothing wraps.
     """
     idx = [robot.joint_index(j) for j in TALOS_LEFT_ARM_JOINTS]
     box = np.stack([robot.lower_limits[idx], robot.upper_limits[idx]], axis=1)
     if bodies_b is None:
-        bodies_b = ["arm_left_3_link", "arm_left_4_link"]
+        bodies_b = ["arm_left_2_link", "arm_left_3_link"]
     return JointSpacePair(
         robot, ["torso_2_link"], list(bodies_b), list(TALOS_LEFT_ARM_JOINTS), box=box, q_rest=q_rest,
         name="torso_2_link:" + "+".join(bodies_b),
