@@ -50,7 +50,7 @@ def run_case(robot, name, dims, n_random, n_surface, grid, target, jobs, seed, o
         "seconds": round(seconds, 2),
         "target_seconds": target,
         "oracle_calls": ds.meta["oracle_calls"],
-        "timings": {k: round(v, 2) for k, v in ds.meta["timings"].items()},
+        "timings": {k: round(v, 2) for k, v in ds.run["timings"].items()},
         "coverage": ds.meta.get("coverage"),
         "surface_components": n_comp,
         "grid_collision_components_unwrapped": n_coll,

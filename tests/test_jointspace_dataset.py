@@ -37,8 +37,9 @@ def test_layout(ds):
     assert np.array_equal(ds.q[2000:], ds.surface)
     meta = ds.meta
     for key in ("format_version", "robot", "pair", "bodies_a", "bodies_b", "joints", "box", "periodic", "q_rest",
-                "seed", "n_random", "n_surface", "tolerance", "oracle_calls", "seconds"):
+                "seed", "n_random", "n_surface", "tolerance", "oracle_calls"):
         assert key in meta, key
+    assert ds.run["seconds"] > 0 and set(ds.run["timings"]) == {"label_random", "surface", "distance", "grid"}
     assert meta["robot"] == "solo12" and meta["pair"] == "base_link:FL_UPPER_LEG" and meta["joints"] == ["FL_HAA", "FL_HFE"]
     assert meta["oracle_calls"] >= 2000 + 200 + 30 * 30
     assert ds.grid.in_collision.shape == (30, 30) and ds.grid.d.shape == (30, 30)
@@ -50,7 +51,9 @@ def test_round_trip(ds, tmp_path):
     back = load_dataset(path)
     same(ds, back)
     assert back.meta == json.loads(json.dumps(ds.meta))
-    assert back.meta["seconds"] == ds.meta["seconds"]
+    assert back.run == {}  # timings are not saved unless asked
+    with_run = load_dataset(save_dataset(ds, tmp_path / "run.npz", run_info=True))
+    assert with_run.run == ds.run and with_run.meta == back.meta
     for a, b in zip(ds.grid.axes, back.grid.axes):
         assert np.array_equal(a, b)
     assert np.array_equal(ds.grid.in_collision, back.grid.in_collision) and np.array_equal(ds.grid.d, back.grid.d)
@@ -115,14 +118,23 @@ def test_damaged_files(ds, tmp_path):
         load_dataset(tmp_path / "other.npz")
 
 
-def test_same_seed_same_arrays_any_jobs(solo, tmp_path):
+def test_same_seed_same_file_any_jobs(solo, tmp_path):
     pair = solo12_shoulder(solo, "FL", 3)
-    a = sample_dataset(pair, 1500, 150, seed=5, jobs=1, progress=False)
-    b = sample_dataset(pair, 1500, 150, seed=5, jobs=2, chunk_size=256, progress=False)
+    a = sample_dataset(pair, 1500, 150, seed=5, jobs=1, grid=10, progress=False)
+    b = sample_dataset(pair, 1500, 150, seed=5, jobs=2, grid=10, chunk_size=256, progress=False)
     same(a, b)
-    assert a.meta["oracle_calls"] == b.meta["oracle_calls"]
+    assert a.meta == b.meta and a.run["jobs"] == 1 and b.run["jobs"] == 2
+    assert save_dataset(a, tmp_path / "a.npz").read_bytes() == save_dataset(b, tmp_path / "b.npz").read_bytes()
     c = sample_dataset(pair, 1500, 150, seed=6, jobs=1, progress=False)
     assert not np.array_equal(a.q, c.q)
+
+
+def test_progress_bar_on_stderr(solo, capsys):
+    sample_dataset(solo12_shoulder(solo, "FL", 2), 400, 20, progress=True)
+    out, err = capsys.readouterr()
+    assert out == "" and "sampling base_link:FL_UPPER_LEG" in err
+    sample_dataset(solo12_shoulder(solo, "FL", 2), 400, 20, progress=False)
+    assert capsys.readouterr() == ("", "")
 
 
 @pytest.mark.parametrize(

@@ -8,6 +8,7 @@ space, their ``in_collision`` the oracle's label of the point itself). Labels: `
 
 from __future__ import annotations
 
+import io
 import json
 import sys
 import time
@@ -34,7 +35,11 @@ _SURFACE_ARRAYS = ("surface", "surface_inside", "surface_outside", "surface_norm
 
 @dataclass
 class JointSpaceDataset:
-    """Labelled joint-space data of one close pair (see module doc). ``meta`` is plain JSON."""
+    """Labelled joint-space data of one close pair (see module doc).
+
+    ``meta`` (plain JSON, saved) depends only on the inputs and the seed; ``run`` holds what
+    does not — ``seconds``, per-stage ``timings``, ``jobs`` — and is saved only on request.
+    """
 
     q: np.ndarray
     d: np.ndarray
@@ -47,6 +52,7 @@ class JointSpaceDataset:
     surface_normal: np.ndarray
     meta: dict = field(default_factory=dict)
     grid: JointSpaceGrid | None = None
+    run: dict = field(default_factory=dict)
 
     @property
     def n_random(self) -> int:
@@ -71,8 +77,8 @@ class JointSpaceDataset:
         """The dS field of this dataset's surface (query any qR with a known collision flag)."""
         return SurfaceDistance(self.surface, self.joint_box, normals=self.surface_normal)
 
-    def save(self, path) -> Path:
-        return save_dataset(self, path)
+    def save(self, path, run_info: bool = False) -> Path:
+        return save_dataset(self, path, run_info=run_info)
 
 
 # ---------------------------------------------------------------------------- sampling
@@ -168,10 +174,7 @@ def sample_dataset(
         "n_random": n_random,
         "n_surface": m,
         "tolerance": float(tolerance),
-        "jobs": int(jobs),
         "oracle_calls": int(oracle.calls),
-        "seconds": time.perf_counter() - start,
-        "timings": timings,
         "sampling": {k: (float(v) if isinstance(v, float) else int(v)) for k, v in found.stages.items()},
         "fraction_in_collision": float(c_rand.mean()),
     }
@@ -190,16 +193,36 @@ def sample_dataset(
         surface_normal=normals,
         meta=meta,
         grid=grid_data,
+        run={"seconds": time.perf_counter() - start, "timings": timings, "jobs": int(jobs)},
     )
 
 
 # ---------------------------------------------------------------------------- file format
-def save_dataset(dataset: JointSpaceDataset, path) -> Path:
-    """Write ``dataset`` to ``path`` (.npz, no pickle; the name is kept as given)."""
+def _write_npz(path: Path, arrays: dict) -> None:
+    """An uncompressed .npz (what ``np.savez`` writes) with fixed entry dates: same arrays →
+    same bytes."""
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED) as zf:
+        for name, arr in arrays.items():
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.asarray(arr), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, buf.getvalue())
+
+
+def save_dataset(dataset: JointSpaceDataset, path, run_info: bool = False) -> Path:
+    """Write ``dataset`` to ``path`` (.npz, no pickle; the name is kept as given).
+
+    The bytes depend only on the data: the same seed gives the same file for any ``jobs``.
+    ``run_info=True`` also stores ``dataset.run`` (timings) under ``meta["run"]``.
+    """
     path = Path(path)
     arrays = {name: np.asarray(getattr(dataset, name)) for name in _ROW_ARRAYS + _SURFACE_ARRAYS}
     meta = dict(dataset.meta)
     meta["format"], meta["format_version"] = FORMAT, FORMAT_VERSION
+    meta.pop("run", None)
+    if run_info and dataset.run:
+        meta["run"] = dataset.run
     if dataset.grid is not None:
         meta["grid_shape"] = list(dataset.grid.shape)
         arrays["grid_in_collision"] = dataset.grid.in_collision
@@ -210,8 +233,7 @@ def save_dataset(dataset: JointSpaceDataset, path) -> Path:
         meta.pop("grid_shape", None)
     arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
     try:
-        with open(path, "wb") as fh:
-            np.savez(fh, **arrays)
+        _write_npz(path, arrays)
     except OSError as exc:
         raise ModelFileError(f"cannot write dataset {str(path)!r}: {exc}") from None
     return path
@@ -289,6 +311,7 @@ def load_dataset(path) -> JointSpaceDataset:
         if raw["grid_in_collision"].dtype != np.bool_:
             raise _fail(path, "grid_in_collision is not bool")
         grid = JointSpaceGrid(axes=axes, in_collision=raw["grid_in_collision"], d=raw["grid_d"])
+    run = meta.pop("run", {})
     return JointSpaceDataset(
-        **{name: raw[name] for name in _ROW_ARRAYS + _SURFACE_ARRAYS}, meta=meta, grid=grid
+        **{name: raw[name] for name in _ROW_ARRAYS + _SURFACE_ARRAYS}, meta=meta, grid=grid, run=run
     )
