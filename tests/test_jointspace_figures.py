@@ -1,6 +1,5 @@
 """Figures of paper Fig. 2 / Fig. 3 are written (small grids here)."""
 
-import numpy as np
 import pytest
 
 import hybrid_collision as hc
