@@ -174,7 +174,7 @@ def cmd_sample(args) -> int:
                                                           resolution=None if dataset.grid is not None else 100))
     meta = dataset.meta
     out = {"path": str(path), "n_random": meta["n_random"], "n_surface": meta["n_surface"],
-           "seconds": meta["seconds"], "oracle_calls": meta["oracle_calls"],
+           "seconds": dataset.run.get("seconds"), "oracle_calls": meta["oracle_calls"],
            "coverage": meta.get("coverage"), "figures": figures}
     if args.json:
         _print_json(out)
