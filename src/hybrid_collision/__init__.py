@@ -1,5 +1,15 @@
-"""hybrid-collision: smooth, conservative self-collision distances, Jacobians, safety torque and C code."""
+"""hybrid-collision: smooth, conservative self-collision distances, Jacobians, safety torque and C code.
 
+>>> import hybrid_collision as hc
+>>> model = hc.load_model("solo12")            # shipped built-in model
+>>> out = model.evaluate(q)                    # out.distances (..., P), out.jacobians (..., P, n)
+>>> tau = hc.SafetyController(model).torque(q, v)
+"""
+
+from hybrid_collision import config
+from hybrid_collision.build import build_capsule_model, build_model
+from hybrid_collision.config import CollisionConfig, load_config
+from hybrid_collision.controller import SafetyController, SafetyOutput
 from hybrid_collision.errors import (
     ConfigError,
     HybridCollisionError,
@@ -7,23 +17,28 @@ from hybrid_collision.errors import (
     ModelFileError,
     RobotError,
 )
-from hybrid_collision.config import CollisionConfig, load_config
+from hybrid_collision.model import HybridCollisionModel, load_model
 from hybrid_collision.result import CollisionResult
 from hybrid_collision.robot import Robot, load_robot
-from hybrid_collision import config
 
 __version__ = "0.1.0"
 
 __all__ = [
     "CollisionConfig",
     "CollisionResult",
-    "load_config",
-    "config",
     "ConfigError",
     "HybridCollisionError",
+    "HybridCollisionModel",
     "InputError",
     "ModelFileError",
     "Robot",
     "RobotError",
+    "SafetyController",
+    "SafetyOutput",
+    "build_capsule_model",
+    "build_model",
+    "config",
+    "load_config",
+    "load_model",
     "load_robot",
 ]
