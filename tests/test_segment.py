@@ -19,6 +19,7 @@ from hybrid_collision.capsules import (
     contact_normal,
     segment_closest_points,
 )
+from hybrid_collision.codegen.casadi_ops import CasadiOps
 from hybrid_collision.errors import InputError
 
 # --------------------------------------------------------------------------- independent oracle
@@ -397,34 +398,6 @@ def test_distance_below_any_sampled_pair(a0, a1, b0, b1):
 
 
 # --------------------------------------------------------------------------- CasADi replay
-
-
-class CasadiOps:
-    """The same elementary operations on CasADi SX 3-vectors (what the code generator will use)."""
-
-    dot = staticmethod(ca.dot)
-    cross = staticmethod(ca.cross)
-    sqrt = staticmethod(ca.sqrt)
-
-    @staticmethod
-    def scale(k, v):
-        return k * v
-
-    @staticmethod
-    def where(c, x, y):
-        return ca.if_else(c, x, y)
-
-    vwhere = where
-
-    @staticmethod
-    def clip01(x):
-        return ca.fmin(ca.fmax(x, 0.0), 1.0)
-
-    @staticmethod
-    def unit(i):
-        v = ca.DM.zeros(3)
-        v[i] = 1.0
-        return v
 
 
 def test_casadi_replay_matches_numpy(pairs):

@@ -67,6 +67,7 @@ class GeneratedCode:
     h_path: Path
     meta_path: Path
     source_sha256: str = field(default="")
+    info: dict = field(default_factory=dict)
 
     def function(self, name: str) -> FunctionSpec:
         for f in self.functions:
@@ -117,6 +118,7 @@ class GeneratedCode:
                 h_path=folder / Path(d["h_path"]).name,
                 meta_path=meta_path,
                 source_sha256=str(d.get("source_sha256", "")),
+                info=dict(d.get("info", {})),
             )
         except ModelFileError:
             raise
@@ -249,6 +251,8 @@ class _Math:
             "hypot": f"static {r} hc_hypot({r} x, {r} y)\n{{\n  return HC_D_SQRT(x * x + y * y);\n}}",
             "copysign": f"static {r} hc_copysign({r} x, {r} y)\n{{\n  {r} a = (x < 0) ? -x : x;\n"
                         f"  return (y < 0) ? -a : a;\n}}",
+            # exp(2x) overflows to inf for large x: 2 / inf = 0, so the result saturates at 1
+            "tanh_exp": f"static {r} hc_tanh({r} x)\n{{\n  return 1 - 2 / (HC_EXP(x + x) + 1);\n}}",
         }
         for n in sorted(self.used):
             if n in bodies:
@@ -280,11 +284,12 @@ def _as_sx_function(name: str, f: ca.Function, cse: bool) -> ca.Function:
     for i in range(f.n_in()):
         if not f.sparsity_in(i).is_dense():
             raise ConfigError(f"input {f.name_in(i)!r} of function {name!r} must be dense")
+    ins = f.sx_in()
+    outs = f.call(ins)
     if cse:
-        ins = f.sx_in()
-        outs = ca.cse(f.call(ins))
-        f = ca.Function(f.name(), ins, outs, f.name_in(), f.name_out())
-    return f
+        outs = ca.cse(outs)
+    # one work index per instruction (SSA): the emitter names every value once
+    return ca.Function(f.name(), ins, outs, f.name_in(), f.name_out(), {"live_variables": False})
 
 
 def _arg_names(names: Sequence[str], default: str, taken: set[str]) -> list[str]:
@@ -360,37 +365,127 @@ def _wrap(items: list[str], first: str, width: int = 96) -> list[str]:
     return lines
 
 
-def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math) -> list[str]:
-    """The static straight-line function ``hc_eval_<name>`` from the SX algorithm."""
+_COMPARISONS = {ca.OP_LT: "<", ca.OP_LE: "<=", ca.OP_EQ: "==", ca.OP_NE: "!="}
+
+
+class _Operands:
+    """C text of the SSA values of one SX algorithm: names, inlined constants, and the
+    comparisons behind boolean values (so selects test ``a < b`` directly, not ``c != 0``)."""
+
+    def __init__(self, m: _Math) -> None:
+        self.m = m
+        self.text: dict[int, str] = {}  # work index -> operand text (variable or literal)
+        self.uses: dict[int, frozenset[str]] = {}  # variables an operand text mentions
+        self.const: dict[int, float] = {}
+        self.cond: dict[int, tuple[str, frozenset[str]]] = {}  # boolean values: C condition, uses
+        self.negates: dict[int, int] = {}  # OP_NOT: work index of the negated condition
+        self.select_zero: dict[int, tuple[int, int]] = {}  # OP_IF_ELSE_ZERO: (condition, value)
+
+    def literal(self, value: float) -> str:
+        text = self.m.literal(value)
+        return f"({text})" if text.startswith("-") else text
+
+    def condition(self, w: int) -> tuple[str, frozenset[str]]:
+        if w in self.cond:
+            return self.cond[w]
+        if w in self.const:
+            return ("1" if self.const[w] != 0 else "0"), frozenset()
+        return f"({self.text[w]} != 0)", self.uses[w]
+
+
+def _translate(f: ca.Function, k: int, ops: _Operands, real: str, fast_tanh: bool) -> tuple[str, frozenset[str]] | None:
+    """C right-hand side (and the variables it reads) of instruction ``k``; records conditions."""
+    m = ops.m
+    op = f.instruction_id(k)
+    ins = list(f.instruction_input(k))
+    outs = list(f.instruction_output(k))
+    if len(outs) != 1:
+        raise ConfigError(f"function {f.name()!r}: unsupported multi-output instruction (op {op})")
+    w = outs[0]
+    a = ops.text[ins[0]]
+    b = ops.text[ins[1]] if len(ins) > 1 else None
+    uses = ops.uses[ins[0]] | (ops.uses[ins[1]] if len(ins) > 1 else frozenset())
+    if op in _COMPARISONS:
+        cond = f"({a} {_COMPARISONS[op]} {b})"
+        ops.cond[w] = (cond, uses)
+        return f"({real}){cond}", uses
+    if op == ca.OP_NOT:
+        cond, cuses = ops.condition(ins[0])
+        ops.cond[w] = (f"!{cond}", cuses)
+        ops.negates[w] = ins[0]
+        return f"({real})(!{cond})", cuses
+    if op == ca.OP_IF_ELSE_ZERO:
+        ops.select_zero[w] = (ins[0], ins[1])
+        cond, cuses = ops.condition(ins[0])
+        return f"{cond} ? {b} : {m.literal(0.0)}", cuses | ops.uses[ins[1]]
+    if op == ca.OP_ADD and ins[0] in ops.select_zero and ins[1] in ops.select_zero:
+        (c1, x), (c2, y) = ops.select_zero[ins[0]], ops.select_zero[ins[1]]
+        if ops.negates.get(c1) == c2:
+            c1, x, c2, y = c2, y, c1, x
+        if ops.negates.get(c2) == c1:  # if_else(c, x, y) = (c ? x : 0) + (!c ? y : 0)
+            cond, cuses = ops.condition(c1)
+            return f"{cond} ? {ops.text[x]} : {ops.text[y]}", cuses | ops.uses[x] | ops.uses[y]
+    if op == ca.OP_DIV and ins[1] in ops.const:
+        c = ops.const[ins[1]]
+        inv = 1.0 / c if c != 0 else float("inf")
+        if np.isfinite(inv) and np.isfinite(np.float32(inv) if real == "float" else inv) and inv != 0:
+            return f"{a} * {ops.literal(inv)}", uses
+    if op == ca.OP_TANH and fast_tanh:
+        m.used.add("tanh_exp")
+        m.used.add("exp")
+        m.needs_math_h = True
+        return f"hc_tanh({a})", uses
+    return m.expr(op, a, b), uses
+
+
+def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math, fast_tanh: bool = True) -> list[str]:
+    """The static straight-line function ``hc_eval_<name>`` from the SX algorithm.
+
+    ``f`` must be built with ``live_variables=False`` (every instruction its own work index),
+    so each value is one C variable assigned once. Constants are inlined, divisions by a
+    constant become products with its reciprocal, ``if_else`` (CasADi's
+    ``(c ? x : 0) + (!c ? y : 0)``) becomes one ``c ? x : y`` testing the comparison itself, and
+    statements whose value is not needed any more are dropped.
+    """
     n_in, n_out = f.n_in(), f.n_out()
     params = [f"const {real} *x{i}" for i in range(n_in)] + [f"{real} *y{i}" for i in range(n_out)]
     positions = [_row_major_positions(f.sparsity_out(i)) for i in range(n_out)]
-    used_inputs: set[tuple[int, int]] = set()
-    work: set[int] = set()
-    body: list[str] = []
+    ops = _Operands(m)
+    stmts: list[tuple[str | None, str, frozenset[str]]] = []
     for k in range(f.n_instructions()):
         op = f.instruction_id(k)
         ins = list(f.instruction_input(k))
         outs = list(f.instruction_output(k))
         if op == ca.OP_INPUT:
-            used_inputs.add((ins[0], ins[1]))
-            work.add(outs[0])
-            body.append(f"  w{outs[0]} = u{ins[0]}_{ins[1]};")
-        elif op == ca.OP_OUTPUT:
-            body.append(f"  y{outs[0]}[{positions[outs[0]][outs[1]]}] = w{ins[0]};")
+            name = f"u{ins[0]}_{ins[1]}"
+            ops.text[outs[0]], ops.uses[outs[0]] = name, frozenset([name])
         elif op == ca.OP_CONST:
-            work.add(outs[0])
-            body.append(f"  w{outs[0]} = {m.literal(f.instruction_constant(k))};")
+            value = float(f.instruction_constant(k))
+            ops.const[outs[0]] = value
+            ops.text[outs[0]], ops.uses[outs[0]] = ops.literal(value), frozenset()
+        elif op == ca.OP_OUTPUT:
+            target = f"y{outs[0]}[{positions[outs[0]][outs[1]]}]"
+            stmts.append((None, f"{target} = {ops.text[ins[0]]}", ops.uses[ins[0]]))
         else:
-            if len(outs) != 1:
-                raise ConfigError(f"function {spec.name!r}: unsupported multi-output instruction (op {op})")
-            a = f"w{ins[0]}"
-            b = f"w{ins[1]}" if len(ins) > 1 else None
-            work.add(outs[0])
-            body.append(f"  w{outs[0]} = {m.expr(op, a, b)};")
+            rhs, uses = _translate(f, k, ops, real, fast_tanh)
+            name = f"w{outs[0]}"
+            ops.text[outs[0]], ops.uses[outs[0]] = name, frozenset([name])
+            stmts.append((name, rhs, uses))
+    # liveness: keep what an output needs
+    live: set[str] = set()
+    kept: list[tuple[str | None, str]] = []
+    for target, rhs, uses in reversed(stmts):
+        if target is None or target in live:
+            live |= uses
+            kept.append((target, rhs))
+    kept.reverse()
+    body = [f"  {t if t is not None else ''}{' = ' if t is not None else ''}{rhs};" for t, rhs in kept]
+    work_vars = [t for t, _ in kept if t is not None]
+    used_inputs = sorted(
+        {(int(v[1:].split("_")[0]), int(v.split("_")[1])) for v in live if v.startswith("u")}
+    )
     lines = [f"static void hc_eval_{spec.name}({', '.join(params)})", "{"]
-    in_vars = [f"u{i}_{j}" for i, j in sorted(used_inputs)]
-    work_vars = [f"w{j}" for j in sorted(work)]
+    in_vars = [f"u{i}_{j}" for i, j in used_inputs]
     if in_vars:
         lines += _wrap(in_vars, f"  {real} ")
         lines[-1] += ";"
@@ -405,7 +500,7 @@ def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math) -> list[
         if i not in used_args:
             lines.append(f"  (void)x{i};")
     # read every input first: outputs may then alias inputs
-    lines += [f"  u{i}_{j} = x{i}[{j}];" for i, j in sorted(used_inputs)]
+    lines += [f"  u{i}_{j} = x{i}[{j}];" for i, j in used_inputs]
     for i in range(n_out):
         for start, stop in runs[i]:
             if stop - start <= 4:
@@ -488,6 +583,8 @@ def emit_c(
     precision: str = "double",
     *,
     cse: bool = True,
+    fast_tanh: bool = True,
+    info: Mapping | None = None,
 ) -> GeneratedCode:
     """Write ``<prefix>.c``, ``<prefix>.h`` (and the ``<prefix>.json`` sidecar the Python loader
     reads) into ``out_dir``.
@@ -496,6 +593,9 @@ def emit_c(
     ``"safety_torque"`` ((q, v) → tau) is checked when present, any other entry is emitted with
     the same conventions (``int <p>_<name>(inputs..., outputs...)``, row-major dense arrays).
     ``precision="float"`` makes ``<p>_real`` (every array of the API) ``float``.
+    ``fast_tanh`` computes ``tanh(x)`` as ``1 − 2 / (exp(2x) + 1)`` (one ``exp``, about 4×
+    faster than libm's ``tanh``; absolute error ≤ ~4 ulp of 1, saturates correctly to ±1).
+    ``info`` (JSON-able) is stored in the sidecar as it is (:attr:`GeneratedCode.info`).
     """
     if precision not in PRECISIONS:
         raise ConfigError(f"precision must be one of {PRECISIONS}, got {precision!r}")
@@ -524,7 +624,7 @@ def emit_c(
     sizes = {"q_in": f"{upper}_NQ", "v_in": f"{upper}_NQ", "d_out": f"{upper}_NPAIRS",
              "J_out": f"{upper}_NPAIRS * {upper}_NQ", "tau_out": f"{upper}_NQ"}
 
-    evals = [_emit_eval(sx[s.name], s, real, m) for s in specs]
+    evals = [_emit_eval(sx[s.name], s, real, m, fast_tanh) for s in specs]
     c_real = f"{prefix}_real"
 
     def public_sig(s: FunctionSpec) -> str:
@@ -580,6 +680,7 @@ def emit_c(
     gen = GeneratedCode(
         name=str(name), prefix=prefix, precision=precision, nq=nq, pair_names=tuple(pair_names),
         functions=tuple(specs), c_path=c_path, h_path=h_path, meta_path=meta_path, source_sha256=digest,
+        info=json.loads(json.dumps(dict(info or {}), allow_nan=False)),
     )
     meta_path.write_text(json.dumps(gen.to_json(), indent=1), encoding="utf-8")
     return gen

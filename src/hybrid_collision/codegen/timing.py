@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import os
 import platform
+import re
+import shutil
 import subprocess
 import tempfile
 from dataclasses import dataclass
@@ -147,3 +149,83 @@ def time_c(
         calls_per_run=n,
         machine=machine_name(),
     )
+
+
+@dataclass(frozen=True)
+class InstructionCount:
+    """Instructions executed per call of one generated function, counted by callgrind
+    (repeatable on a shared machine, unlike wall-clock times)."""
+
+    function: str
+    instructions_per_call: float
+    calls: int
+
+
+def _count_harness(code: GeneratedCode, name: str, samples: list[np.ndarray]) -> str:
+    spec = code.function(name)
+    p = code.prefix
+    real = f"{p}_real"
+    m = samples[0].shape[0]
+    lines = ["#include <stdlib.h>", f'#include "{code.h_path.name}"', f"#define M {m}"]
+    for a, x in zip(spec.inputs, samples):
+        vals = ", ".join(repr(float(v)) for v in np.asarray(x, dtype=float).ravel())
+        lines.append(f"static const {real} in_{a.name}[M * {a.size}] = {{{vals}}};")
+    for a in spec.outputs:
+        lines.append(f"static {real} out_{a.name}[M * {a.size}];")
+    args = [f"in_{a.name} + (long)(i % M) * {a.size}" for a in spec.inputs]
+    args += [f"out_{a.name} + (long)(i % M) * {a.size}" for a in spec.outputs]
+    lines += [
+        "int main(int argc, char **argv) {",
+        "  long n = atol(argv[1]), i; int bad = 0;",
+        f"  for (i = 0; i < n; ++i) bad += {p}_{name}({', '.join(args)});",
+        f"  return bad != 0 || out_{spec.outputs[0].name}[0] == 12345.678;",
+        "}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def count_instructions(
+    code: GeneratedCode,
+    name: str = "distances",
+    *,
+    calls: int = 2000,
+    samples: list[np.ndarray] | None = None,
+    cc: str | None = None,
+    opt_flags: tuple[str, ...] = OPT_FLAGS,
+    extra_flags: tuple[str, ...] = (),
+    seed: int = 0,
+) -> InstructionCount:
+    """Instructions per call of ``<p>_<name>`` (its whole call tree, libm included), counted
+    with ``valgrind --tool=callgrind --toggle-collect=<p>_<name>`` over ``calls`` calls on
+    sample inputs (default: 64 configurations uniform in [−π, π], seeded)."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        raise CompileError("valgrind not found: install it (apt-get install valgrind) to count instructions")
+    spec = code.function(name)
+    if samples is None:
+        rng = np.random.default_rng(seed)
+        samples = [rng.uniform(-np.pi, np.pi, (64, a.size)) for a in spec.inputs]
+    compiler = find_compiler(cc)
+    symbol = f"{code.prefix}_{name}"
+    with tempfile.TemporaryDirectory(prefix="hc_callgrind_") as tmp:
+        tmp = Path(tmp)
+        harness = tmp / "count.c"
+        harness.write_text(_count_harness(code, name, samples), encoding="ascii")
+        obj = tmp / "model.o"
+        inc = f"-I{code.c_path.parent}"
+        _run([compiler, *STRICT_FLAGS, *opt_flags, *extra_flags, inc, "-c", str(code.c_path), "-o", str(obj)],
+             "compiling the model", 600)
+        exe = tmp / "count"
+        _run([compiler, "-O1", inc, str(harness), str(obj), "-o", str(exe), "-lm"], "compiling the harness", 600)
+        out_file = tmp / "callgrind.out"
+        cmd = [valgrind, "--tool=callgrind", f"--callgrind-out-file={out_file}", f"--toggle-collect={symbol}",
+               str(exe), str(int(calls))]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1200, check=False)
+        except subprocess.TimeoutExpired:
+            raise CompileError(f"callgrind did not finish: {' '.join(cmd)}") from None
+        text = out_file.read_text() if out_file.is_file() else ""
+        found = re.search(r"^summary:\s+(\d+)", text, re.MULTILINE) or re.search(r"^totals:\s+(\d+)", text, re.MULTILINE)
+        if proc.returncode != 0 or found is None:
+            raise CompileError(f"callgrind failed (exit {proc.returncode}): {proc.stderr[-2000:]}")
+    return InstructionCount(function=name, instructions_per_call=int(found.group(1)) / calls, calls=int(calls))

@@ -1,0 +1,171 @@
+"""``hybrid-collision bench MODEL``: per-configuration times of the Python model, its compiled C
+(single calls and the batch loop, timed from a C harness, not through ctypes) and coal's exact
+mesh distances of the same pairs, all in one run on one machine (DESIGN §6, §10).
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from hybrid_collision.codegen.model_codegen import generate_c
+from hybrid_collision.codegen.timing import count_instructions, machine_name, time_c
+from hybrid_collision.errors import HybridCollisionError
+
+
+def _median_seconds(fn, repeat: int, number: int) -> float:
+    fn()
+    runs = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        for _ in range(number):
+            fn()
+        runs.append((time.perf_counter() - start) / number)
+    return statistics.median(runs)
+
+
+def pair_bodies(model) -> list[tuple[list[str], list[str]]]:
+    """The two body groups of every pair, in the model's pair order: capsule pairs by their
+    bodies, learned pairs from their name ``"A1+A2:B1+B2"`` (the config's naming)."""
+    out = [([p.body_a], [p.body_b]) for p in model.capsule_pairs]
+    for pair in model.learned_pairs:
+        sides = pair.name.split(":")
+        if len(sides) != 2:
+            raise HybridCollisionError(f"learned pair {pair.name!r}: cannot tell its bodies from the name")
+        out.append((sides[0].split("+"), sides[1].split("+")))
+    return out
+
+
+class MeshDistances:
+    """Exact mesh distances (coal through Pinocchio's geometry placements) of a model's pairs:
+    per pair, the minimum over the collision geometries of both body groups (0 in contact)."""
+
+    def __init__(self, model) -> None:
+        robot = model.robot
+        self.robot = robot
+        self.pairs = []
+        for bodies_a, bodies_b in pair_bodies(model):
+            ids_a = sorted({g for b in bodies_a for g in robot.body_geometry_ids(b)})
+            ids_b = sorted({g for b in bodies_b for g in robot.body_geometry_ids(b)})
+            self.pairs.append([(ga, gb) for ga in ids_a for gb in ids_b])
+        self.data = robot.model.createData()
+        self.geom_data = pin.GeometryData(robot.collision_model)
+        self.request = coal.DistanceRequest()
+
+    @property
+    def n_geometry_pairs(self) -> int:
+        return sum(len(p) for p in self.pairs)
+
+    def __call__(self, q) -> np.ndarray:
+        """Distances (P,) at one configuration ``q`` (n,)."""
+        robot = self.robot
+        pin.updateGeometryPlacements(robot.model, self.data, robot.collision_model, self.geom_data, np.asarray(q, float))
+        objects = robot.collision_model.geometryObjects
+        placements = [coal.Transform3s(m.rotation, m.translation) for m in self.geom_data.oMg]
+        out = np.empty(len(self.pairs))
+        for k, pairs in enumerate(self.pairs):
+            best = np.inf
+            for ga, gb in pairs:
+                result = coal.DistanceResult()
+                dist = coal.distance(objects[ga].geometry, placements[ga], objects[gb].geometry, placements[gb],
+                                     self.request, result)
+                best = min(best, max(dist, 0.0))
+            out[k] = best
+        return out
+
+
+def bench_model(
+    model,
+    *,
+    out_dir=None,
+    precision: str = "double",
+    seconds: float = 0.2,
+    repeats: int = 7,
+    python_number: int = 200,
+    python_batch: int = 1000,
+    coal_configs: int = 10,
+    instructions: bool = True,
+    seed: int = 0,
+) -> dict:
+    """Time the model every way, in one run. Keys (times in µs per configuration, all pairs):
+
+    ``machine``, ``python_us`` (``model.evaluate`` on one q), ``python_batch_us`` (on a batch of
+    ``python_batch``), ``c_us`` / ``c_batch_us`` (``<p>_distances`` single calls / ``_batch``,
+    timed in C), ``c_torque_us`` / ``c_torque_batch_us`` (``<p>_safety_torque``),
+    ``ctypes_us`` (one configuration through the Python loader), ``coal_mesh_us`` (exact mesh
+    distances of the same pairs, ``coal_configs`` configurations), ``codegen_seconds``
+    (symbolic graph + C emission), ``compile_seconds``, ``instructions`` (callgrind counts per
+    call, ``None`` without valgrind), ``operations`` (arithmetic operations in the generated
+    straight-line code), and sizes. Configurations are uniform in [−π, π]ⁿ (seeded)."""
+    rng = np.random.default_rng(seed)
+    n = model.nq
+    q_batch = rng.uniform(-np.pi, np.pi, (max(python_batch, 64), n))
+    v_batch = rng.normal(size=q_batch.shape)
+    q_one = q_batch[0]
+    result: dict = {
+        "machine": machine_name(),
+        "model": model.name,
+        "pairs": len(model.pair_names),
+        "capsule_pairs": len(model.capsule_pairs),
+        "learned_pairs": len(model.learned_pairs),
+        "nq": n,
+        "precision": precision,
+    }
+    # Python reference
+    result["python_us"] = _median_seconds(lambda: model.evaluate(q_one), repeats, python_number) * 1e6
+    batch = q_batch[:python_batch]
+    result["python_batch_us"] = _median_seconds(lambda: model.evaluate(batch), max(3, repeats // 2), 1) / len(batch) * 1e6
+    # generated C
+    with tempfile.TemporaryDirectory(prefix="hc_bench_") as tmp:
+        folder = Path(out_dir) if out_dir is not None else Path(tmp)
+        start = time.perf_counter()
+        lib = generate_c(model, folder, precision=precision)
+        total = time.perf_counter() - start
+        info = lib.generation
+        result["codegen_seconds"] = info["symbolic_seconds"] + info["emit_seconds"]
+        result["compile_seconds"] = info["compile_seconds"]
+        result["generate_total_seconds"] = total
+        code = lib.code
+        samples_q = [q_batch[:64]]
+        t_dist = time_c(code, "distances", samples=samples_q, seconds=seconds, repeats=repeats)
+        t_tau = time_c(code, "safety_torque", samples=[q_batch[:64], v_batch[:64]], seconds=seconds, repeats=repeats)
+        result.update(
+            c_us=t_dist.us_per_call,
+            c_batch_us=t_dist.us_per_call_batch,
+            c_torque_us=t_tau.us_per_call,
+            c_torque_batch_us=t_tau.us_per_call_batch,
+            c_runs_us=list(t_dist.runs_us),
+            c_torque_runs_us=list(t_tau.runs_us),
+            operations={f.name: f.n_operations for f in code.functions},
+            c_lines=sum(1 for _ in code.c_path.open(encoding="ascii")),
+            compile_command=" ".join(info["compile_command"]),
+        )
+        result["ctypes_us"] = _median_seconds(lambda: lib.evaluate(q_one), repeats, python_number) * 1e6
+        if instructions:
+            try:
+                result["instructions"] = {
+                    "distances": count_instructions(code, "distances", samples=samples_q, calls=500).instructions_per_call,
+                    "safety_torque": count_instructions(
+                        code, "safety_torque", samples=[q_batch[:64], v_batch[:64]], calls=500
+                    ).instructions_per_call,
+                }
+            except HybridCollisionError:
+                result["instructions"] = None
+        else:
+            result["instructions"] = None
+    # exact meshes, same pairs
+    mesh = MeshDistances(model)
+    configs = q_batch[:coal_configs]
+    mesh(configs[0])
+    start = time.perf_counter()
+    for q in configs:
+        mesh(q)
+    result["coal_mesh_us"] = (time.perf_counter() - start) / len(configs) * 1e6
+    result["coal_geometry_pairs"] = mesh.n_geometry_pairs
+    return result
