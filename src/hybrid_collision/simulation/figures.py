@@ -95,7 +95,7 @@ def draw_safety_torque(ax, result) -> None:
     for j in s.moving_joints:
         ax.plot(s.t, s.safety_torque[:, j], lw=1, label=s.joint_names[j])
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("safety torque (N·m)")
+    ax.set_ylabel("safety torque, all pairs (N·m)")
     ax.legend(fontsize=6, loc="best", ncol=2)
 
 
