@@ -217,6 +217,46 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def cmd_codegen(args) -> int:
+    from hybrid_collision.codegen import generate_c
+    from hybrid_collision.model import load_model
+
+    model = load_model(args.model)
+    result = generate_c(model, args.output, precision=args.precision, compile=args.compile)
+    code = result.code if args.compile else result
+    info = {"c": str(code.c_path), "h": str(code.h_path), "prefix": code.prefix, "precision": args.precision,
+            "nq": model.nq, "n_pairs": len(model.pair_names)}
+    if args.compile:
+        info["library"] = str(result.library_path) if hasattr(result, "library_path") else None
+    if args.json:
+        _print_json(info)
+    else:
+        print(f"wrote {info['c']} and {info['h']} (prefix {info['prefix']}, {args.precision})")
+        if args.compile:
+            print(f"compiled {info['library']}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from hybrid_collision.codegen import bench_model
+    from hybrid_collision.model import json_safe, load_model
+
+    result = json_safe(bench_model(load_model(args.model), out_dir=args.out_dir))
+    if args.json:
+        _print_json(result)
+        return 0
+    print(f"machine: {result['machine']}")
+    print(f"model {result['model']}: {result['pairs']} pairs, distances + Jacobians, per configuration")
+    rows = [("python, one q", result.get("python_us")), ("python, batch", result.get("python_batch_us")),
+            ("C, one call", result.get("c_us")), ("C, batch loop", result.get("c_batch_us")),
+            ("C safety torque", result.get("c_torque_us")), ("C through ctypes", result.get("ctypes_us")),
+            ("coal exact meshes", result.get("coal_mesh_us"))]
+    for label, value in rows:
+        if value is not None:
+            print(f"  {label:<20s} {value:12.3f} µs")
+    return 0
+
+
 # ----------------------------------------------------------------------------------------------
 
 
@@ -275,6 +315,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE", help="write paper Fig. 8/9-style plots (PNG)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("codegen", help="ANSI-C (C89) code of the whole model: distances, Jacobians, safety torque")
+    p.add_argument("model", metavar="MODEL", help="built-in model name (e.g. solo12) or a model file")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the .c/.h (and the library)")
+    p.add_argument("--precision", choices=["double", "float"], default="double")
+    p.add_argument("--compile", action="store_true", help="also compile a shared library (strict C89 flags)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_codegen)
+
+    p = sub.add_parser("bench", help="timings: Python, compiled C, coal meshes (same run)")
+    p.add_argument("model", metavar="MODEL", help="built-in model name (e.g. solo12) or a model file")
+    p.add_argument("--out-dir", metavar="DIR", help="where to build the C (default: a temporary folder)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_bench)
     return parser
 
 
