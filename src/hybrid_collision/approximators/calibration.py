@@ -1,21 +1,38 @@
 """Conservative calibration of an approximator (paper §V-A).
 
-The paper shifts the learned distance, d̃S = dS − d_off, with the smallest ``d_off`` for which no
-colliding configuration of the calibration set is predicted free. A finite calibration set does not
-guarantee that held-out colliding configurations are caught, so :func:`calibrate_offset` adds a
-**local Lipschitz margin**:
+The paper shifts the learned distance, d̃S = dS − d_off, by the smallest ``d_off`` for which no
+colliding configuration of the calibration set is predicted free (margin ``"none"``). A finite
+calibration set does not bound f between its samples, so :func:`calibrate_offset` adds a margin.
+Write f for the fitted function, S for the collision surface.
 
-    d_off = max_i [ raw(q_i) + safety · ‖∇raw(q_i)‖ · r_i ]
+**Search (with an oracle — the recommended way).** If ``‖∇f − ∇dS‖ < 1`` in the collision region,
+f has no critical point there and its maximum over the closed collision set is reached on S. So
+the offset is the maximum of f over S, found by :func:`search_surface_max`: pattern searches on S
+(steps normal to ∇f, bisection back onto S with the exact collision check) started from the
+samples where the first-order bound below is loosest and from the highest samples. Offset = the
+highest value found + 2‖∇f‖·tolerance (the bisection tolerance). On known-answer problems this
+lands 1e-4 rad above the true supremum, at a few 10⁴ oracle calls.
 
-over the colliding calibration configurations ``q_i`` (colliding training points, surface points,
-and the colliding end of every bisection bracket), where ``r_i`` is the sample spacing around
-``q_i``: by default its distance to the 2k-th nearest other calibration point, torus metric on
-periodic joints (see :func:`local_spacing`). Rationale: any colliding configuration q lies within
-about r_i of some calibration point, and raw(q) ≤ raw(q_i) + ‖∇raw‖ r_i to first order. The spacing
-is smallest exactly where the offset is decided (the surface, densely sampled by bisection), so the
-margin stays small; points deep in collision have raw ≪ max and do not matter. This is a documented
-heuristic, not a proof: the benchmark reports the false negatives left on a dense held-out grid
-with and without it.
+**Tangent bound (no oracle).** Between surface samples f changes along S at the rate of its
+tangential gradient ``∇f − (∇f·n) n``, so
+
+    d_off = max( max_i f(q_i),  max_s f(s) + safety · (‖∇_t f(s)‖ · r_s + ‖∇f(s)‖ · tol_s / 2) )
+
+over the colliding points q_i and the surface samples s, r_s = the gap from s to the nearest sample
+in each tangent direction (:func:`tangent_gaps`; the k-th neighbour alone misleads at the end of a
+chain of samples), tol_s = the bisection tolerance (a sample is within tol/2 of S). Normals: a
+local PCA of the samples that ignores near-duplicates (:func:`pca_normals`). Conservative, but
+several times the true need where the surface is sparsely sampled.
+
+**Interior term.** The no-critical-point argument fails on a plateau (a clipped target): colliding
+samples deeper than their spacing r_i (needs ``d_collide``) with ‖∇f‖ < 1/2 are charged
+``f(q_i) + safety · r_i / 2`` (cheap: on a plateau f is far below the maximum).
+
+``"isotropic"`` — ``max_i f(q_i) + safety · ‖∇f(q_i)‖ · r_i`` over all calibration points — needs no
+surface structure but charges the full gradient (≈ 1) times the spacing.
+
+None of these is a proof; the benchmark reports the false negatives left on dense held-out grids
+and against exact surface points of known-answer problems.
 """
 
 from __future__ import annotations
@@ -30,7 +47,7 @@ from hybrid_collision.approximators.base import Approximator
 from hybrid_collision.errors import InputError
 from hybrid_collision.validation import as_finite_array
 
-MARGINS = ("lipschitz", "none")
+MARGINS = ("auto", "tangent", "isotropic", "none")
 
 
 @dataclass(frozen=True)
@@ -38,84 +55,388 @@ class Calibration:
     """Outcome of :func:`calibrate_offset` (radians for joint-space pairs)."""
 
     offset: float  # d_off applied: predict = raw − offset
-    base_offset: float  # max raw over the calibration set (the paper's shift, no margin)
+    base_offset: float  # max raw over the calibration points (the paper's shift, no margin)
     margin: float  # offset − base_offset
     margin_kind: str
     safety: float
-    n_points: int
-    argmax: int  # calibration point that sets the offset
-    median_spacing: float  # median r_i (0 without margin)
-    max_gradient_norm: float  # max ‖∇raw‖ over the calibration set
+    n_points: int  # colliding calibration points (surface samples included)
+    median_spacing: float  # median r (0 without margin)
+    max_tangent_gradient: float  # max ‖∇_t f‖ over the surface samples (nan without surface)
+    oracle_calls: int = 0  # collision checks spent by the active refinement
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
+class _Torus:
+    """Minimal-image geometry of a box with periodic sides (for KD-trees and differences)."""
+
+    def __init__(self, periodic, box):
+        box = np.asarray(box, dtype=np.float64)
+        self.lo, self.width = box[:, 0], box[:, 1] - box[:, 0]
+        self.per = np.asarray(periodic, dtype=bool)
+
+    def coords(self, q: np.ndarray) -> np.ndarray:
+        pts = np.array(q, dtype=np.float64)
+        p = self.per
+        pts[:, p] = np.mod(pts[:, p] - self.lo[p], self.width[p])
+        pts[:, p] = np.where(pts[:, p] >= self.width[p], 0.0, pts[:, p])  # mod rounding up to the period
+        return pts
+
+    def tree(self, q: np.ndarray) -> cKDTree:
+        return cKDTree(self.coords(q), boxsize=np.where(self.per, self.width, 0.0) if self.per.any() else None)
+
+    def wrap(self, q: np.ndarray) -> np.ndarray:
+        out = np.array(q, dtype=np.float64)
+        p = self.per
+        out[..., p] = self.lo[p] + np.mod(out[..., p] - self.lo[p], self.width[p])
+        return out
+
+    def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        diff = a - b
+        p = self.per
+        diff[..., p] -= self.width[p] * np.round(diff[..., p] / self.width[p])
+        return diff
+
+
+def _kth_neighbour_distance(tree: cKDTree, pts: np.ndarray, kth: int) -> np.ndarray:
+    k = min(tree.n, kth + 5)
+    if k < 2:
+        return np.zeros(len(pts))
+    dist, _ = tree.query(pts, k=k)
+    dist = np.sort(np.where(dist[:, 1:] > 0, dist[:, 1:], np.inf), axis=1)  # skip coincident points
+    out = dist[:, min(kth, dist.shape[1]) - 1]
+    return np.where(np.isfinite(out), out, 0.0)
+
+
 def local_spacing(q: np.ndarray, periodic, box, neighbours: int | None = None) -> np.ndarray:
     """Distance of every row of ``q`` (N, k) to its ``neighbours``-th nearest other row (default
-    2k; coincident rows skipped). Periodic joints use the torus metric (period = box width).
+    2k; coincident rows skipped), torus metric on periodic joints.
 
-    Not the 1st neighbour: each bisection leaves a surface point and its colliding bracket end a
+    Not the first neighbour: a bisection leaves a surface point and its colliding bracket end a
     tolerance apart, which says nothing about the gaps *between* bisections.
     """
     q = np.asarray(q, dtype=np.float64)
-    box = np.asarray(box, dtype=np.float64)
-    n_dims = q.shape[1]
-    kth = 2 * n_dims if neighbours is None else int(neighbours)
+    kth = 2 * q.shape[1] if neighbours is None else int(neighbours)
     if kth < 1:
         raise InputError(f"neighbours must be ≥ 1, got {neighbours!r}")
-    lo, width = box[:, 0], box[:, 1] - box[:, 0]
-    per = np.asarray(periodic, dtype=bool)
-    pts = q.copy()
-    pts[:, per] = np.mod(pts[:, per] - lo[per], width[per])
-    pts[:, per] = np.where(pts[:, per] >= width[per], 0.0, pts[:, per])  # fmod rounding to the period
-    tree = cKDTree(pts, boxsize=np.where(per, width, 0.0) if per.any() else None)
-    k = min(len(pts), kth + 4)
-    dist, _ = tree.query(pts, k=k)
-    dist = np.atleast_2d(dist)[:, 1:]
-    dist = np.sort(np.where(dist > 0, dist, np.inf), axis=1)  # skip coincident points
-    col = min(kth, dist.shape[1]) - 1
-    out = dist[:, col] if col >= 0 else np.full(len(pts), np.inf)
-    return np.where(np.isfinite(out), out, 0.0)
+    torus = _Torus(periodic, box)
+    return _kth_neighbour_distance(torus.tree(q), torus.coords(q), kth)
+
+
+def pca_normals(surface: np.ndarray, periodic, box, tol=0.0, neighbours: int | None = None) -> np.ndarray:
+    """Unit normals of a sampled surface (M, k) from a local PCA of its ``neighbours`` nearest
+    samples (default 4k + 4): the direction of least spread. Neighbours closer than 3 × ``tol``
+    (the bisection tolerance, scalar or per sample) are left out — near-duplicate samples only
+    carry bisection noise and would turn the normal at random. Sign arbitrary."""
+    s = np.asarray(surface, dtype=np.float64)
+    m, k = s.shape
+    nb = min(m, 4 * k + 4 if neighbours is None else int(neighbours))
+    torus = _Torus(periodic, box)
+    dist, idx = torus.tree(s).query(torus.coords(s), k=nb)
+    dist, idx = np.asarray(dist).reshape(m, nb), np.asarray(idx).reshape(m, nb)
+    tol = np.broadcast_to(np.asarray(tol, dtype=np.float64), (m,))
+    w = (dist >= 3.0 * tol[:, None]).astype(np.float64)
+    w[:, 0] = 1.0  # the sample itself
+    few = w.sum(axis=1) < k + 1
+    w[few] = 1.0
+    local = torus.difference(s[idx], s[:, None, :])  # (M, nb, k), minimal images around each sample
+    mean = np.einsum("mn,mni->mi", w, local) / w.sum(axis=1, keepdims=True)
+    local = (local - mean[:, None, :]) * np.sqrt(w)[:, :, None]
+    _, vecs = np.linalg.eigh(np.einsum("mni,mnj->mij", local, local))
+    return vecs[:, :, 0]
+
+
+def _cone_gaps(s, normal, torus, tol, queried: int, fallback: float, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gaps of ``rows`` from their ``queried`` nearest samples; second value: rows with an empty cone."""
+    m, k = s.shape
+    q = min(m, queried + 1)
+    dist, idx = torus.tree(s).query(torus.coords(s[rows]), k=q)
+    dist, idx = np.asarray(dist).reshape(len(rows), q)[:, 1:], np.asarray(idx).reshape(len(rows), q)[:, 1:]
+    delta = torus.difference(s[idx], s[rows][:, None, :])  # (R, Q, k)
+    real = dist >= 3.0 * tol[rows][:, None]
+    basis = np.linalg.svd(normal[rows][:, None, :])[2][:, 1:, :]  # (R, k-1, k) orthonormal complement of n
+    proj = np.einsum("mqi,mji->mqj", delta, basis)  # (R, Q, k-1)
+    far = np.maximum(dist.max(axis=1), fallback) if dist.size else np.full(len(rows), fallback)
+    gap = np.zeros(len(rows))
+    empty = np.zeros(len(rows), dtype=bool)
+    for sign in (1.0, -1.0):
+        inside = (sign * proj >= 0.5 * dist[:, :, None]) & real[:, :, None]  # within 60° of ±e_j
+        nearest = np.min(np.where(inside, dist[:, :, None], np.inf), axis=1)  # (R, k-1)
+        empty |= ~np.all(np.isfinite(nearest), axis=1)
+        nearest = np.where(np.isfinite(nearest), nearest, far[:, None])
+        gap = np.maximum(gap, nearest.max(axis=1))
+    return gap, empty
+
+
+def tangent_gaps(surface: np.ndarray, normal: np.ndarray, periodic, box, neighbours: int = 24,
+                 fallback: float = 0.0, tol=0.0) -> np.ndarray:
+    """For every surface sample, the largest distance to the nearest other sample *in each
+    tangent direction*: along ±e_j of an orthonormal tangent basis, the nearest sample inside the
+    60° cone around that direction.
+
+    The k-th nearest neighbour alone misleads at the end of a chain of samples (all neighbours
+    behind it, the gap ahead): this measures the gap ahead. Cones are searched among the
+    ``neighbours`` nearest samples, then among 16× as many for the samples with an empty cone; a
+    cone still empty gets max(farthest queried sample, ``fallback``). Neighbours closer than
+    3 × ``tol`` (near-duplicates: bisection noise) do not count.
+    """
+    s = np.asarray(surface, dtype=np.float64)
+    m, k = s.shape
+    if k < 2 or m < 2:
+        return np.zeros(m)
+    torus = _Torus(periodic, box)
+    tol = np.broadcast_to(np.asarray(tol, dtype=np.float64), (m,))
+    rows = np.arange(m)
+    gap, empty = _cone_gaps(s, normal, torus, tol, neighbours, fallback, rows)
+    if empty.any() and m - 1 > neighbours:
+        again = rows[empty]
+        gap[again], _ = _cone_gaps(s, normal, torus, tol, 16 * neighbours, fallback, again)
+    return gap
+
+
+def _tangent_terms(approx, surface, normal, torus, spacing, k, fallback=0.0, tol=0.0):
+    """Per surface sample: f(s), ‖∇_t f(s)‖, r_s (tangent gap), ‖∇f(s)‖."""
+    raw = approx.predict_raw(surface)
+    g = approx.gradient(surface)
+    g_t = g - np.sum(g * normal, axis=-1, keepdims=True) * normal
+    tangent = np.linalg.norm(g_t, axis=-1)
+    if spacing is not None:
+        r = np.full(len(surface), float(spacing))
+    else:
+        r = tangent_gaps(surface, normal, torus.per, np.stack([torus.lo, torus.lo + torus.width], 1),
+                         fallback=fallback, tol=tol)
+    return raw, tangent, r, np.linalg.norm(g, axis=-1)
+
+
+def _surface_bound(raw, tangent, r, grad, tol, safety):
+    """f(s) + safety (‖∇_t f‖ r_s + ‖∇f‖ tol_s / 2): the gap to the next sample along S, and the
+    bisection tolerance across it (a midpoint is within tol/2 of S)."""
+    return raw + safety * (tangent * r + 0.5 * grad * tol)
+
+
+def _bisect(oracle, free: np.ndarray, coll: np.ndarray, tolerance: float, torus: _Torus) -> tuple[np.ndarray, np.ndarray, int]:
+    """Bisection on segments [free, colliding] (batched oracle calls) → (free end, colliding end, calls)."""
+    calls = 0
+    while len(free):
+        long = np.linalg.norm(coll - free, axis=-1) > tolerance
+        if not long.any():
+            break
+        mid = 0.5 * (free[long] + coll[long])
+        c = np.asarray(oracle(torus.wrap(mid)), dtype=bool)
+        calls += len(mid)
+        idx = np.flatnonzero(long)
+        coll[idx[c]] = mid[c]
+        free[idx[~c]] = mid[~c]
+    return free, coll, calls
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Outcome of :func:`search_surface_max`."""
+
+    value: float  # highest f found at a colliding configuration within ``tolerance`` of S
+    point: np.ndarray  # that configuration (k,)
+    gradient_norm: float  # ‖∇f‖ there
+    oracle_calls: int
+    colliding: np.ndarray  # every colliding bracket end found (P, k)
+
+
+def search_surface_max(
+    approx: Approximator,
+    seeds: np.ndarray,
+    radius: np.ndarray,
+    oracle,
+    *,
+    children: int = 4,
+    iterations: int = 40,
+    tolerance: float = 1e-4,
+    seed: int = 0,
+) -> SearchResult:
+    """Local maximisation of the fitted f over the collision surface S, with the exact oracle.
+
+    From every seed (a surface sample) a pattern search: ``children`` random steps of length
+    ``radius`` in the plane normal to ∇f, each projected back onto S by bisection along ∇f to
+    ``tolerance`` (the colliding end is kept and f evaluated there); a seed moves to its best child
+    when that is higher, else its radius halves; it stops below ``tolerance``. Batched over seeds.
+    """
+    fm = approx._require_fitted()
+    k = fm.n_dims
+    torus = _Torus(fm.periodic, fm.box)
+    rng = np.random.default_rng(seed)
+    p = torus.wrap(np.asarray(seeds, dtype=np.float64).reshape(-1, k))
+    rho = np.asarray(radius, dtype=np.float64).reshape(-1).copy()
+    fp = approx.predict_raw(p)
+    calls = 0
+    found = [np.zeros((0, k))]
+    for _ in range(iterations):
+        active = np.flatnonzero(rho >= tolerance)
+        if active.size == 0:
+            break
+        parent = np.repeat(active, children)
+        step = rng.standard_normal((len(parent), k))
+        if k > 1:
+            g = approx.gradient(p[parent])
+            n = g / np.maximum(np.linalg.norm(g, axis=-1, keepdims=True), 1e-300)
+            step -= np.sum(step * n, axis=-1, keepdims=True) * n
+        step /= np.maximum(np.linalg.norm(step, axis=-1, keepdims=True), 1e-300)
+        centre = p[parent] + rho[parent, None] * step
+        g = approx.gradient(centre)
+        n = g / np.maximum(np.linalg.norm(g, axis=-1, keepdims=True), 1e-300)
+        h = np.maximum(rho[parent], 10 * tolerance)[:, None]
+        a, b = centre + h * n, centre - h * n  # ∇f points to free space: a should be free, b colliding
+        keep = np.ones(len(parent), dtype=bool)
+        if (~torus.per).any():
+            lo, hi = torus.lo, torus.lo + torus.width
+            for x in (a, b):
+                keep &= np.all((x >= lo) | torus.per, axis=1) & np.all((x <= hi) | torus.per, axis=1)
+        idx = np.flatnonzero(keep)
+        improved = np.zeros(len(p), dtype=bool)
+        if idx.size:
+            ca = np.asarray(oracle(torus.wrap(a[idx])), dtype=bool)
+            cb = np.asarray(oracle(torus.wrap(b[idx])), dtype=bool)
+            calls += 2 * idx.size
+            cross = ca != cb
+            idx = idx[cross]
+            free = np.where(ca[cross, None], b[idx], a[idx])
+            coll = np.where(ca[cross, None], a[idx], b[idx])
+            free, coll, c = _bisect(oracle, free, coll, tolerance, torus)
+            calls += c
+            if idx.size:
+                coll = torus.wrap(coll)
+                found.append(coll)
+                fc = approx.predict_raw(coll)
+                order = np.lexsort((-fc, parent[idx]))  # best child first within each parent
+                par, first = np.unique(parent[idx][order], return_index=True)
+                best = order[first]
+                better = fc[best] > fp[par]
+                p[par[better]] = coll[best[better]]
+                fp[par[better]] = fc[best[better]]
+                improved[par[better]] = True
+        shrink = np.zeros(len(p), dtype=bool)
+        shrink[active] = True
+        shrink &= ~improved
+        rho[shrink] *= 0.5
+    i = int(np.argmax(fp))
+    return SearchResult(
+        value=float(fp[i]),
+        point=p[i].copy(),
+        gradient_norm=float(np.linalg.norm(approx.gradient(p[i]))),
+        oracle_calls=int(calls),
+        colliding=np.vstack(found),
+    )
 
 
 def calibrate_offset(
     approx: Approximator,
     q_collide,
     *,
-    margin: str = "lipschitz",
-    spacing: float | None = None,
-    neighbours: int | None = None,
+    d_collide=None,
+    surface=None,
+    surface_normal=None,
+    margin: str = "auto",
     safety: float = 1.0,
+    spacing: float | None = None,
+    surface_tolerance: float = 0.0,
+    oracle=None,
+    search_seeds: int = 32,
+    max_search_radius: float = 0.05,
+    tolerance: float = 1e-4,
+    seed: int = 0,
     apply: bool = True,
 ) -> Calibration:
-    """Smallest conservative offset over the colliding configurations ``q_collide`` (N, k), plus a
-    margin (see module doc). r_i is the distance to the ``neighbours``-th nearest other calibration
-    point (default 2k); ``spacing`` overrides it with one value for every point.
-    Sets ``approx.offset`` when ``apply``; returns the :class:`Calibration` record."""
+    """Conservative offset of ``approx`` (see module doc) and set ``approx.offset`` if ``apply``.
+
+    q_collide: colliding configurations (N, k): colliding training points, the colliding end of
+        every bisection bracket (and, if no ``surface`` is given, the surface points).
+    d_collide: their dS (N,), optional: enables the interior term of the tangent margin.
+    surface: surface samples (M, k), counted as colliding (they are within the bisection tolerance
+        of S); needed by the ``"tangent"`` margin. surface_normal: their unit normals (M, k).
+    margin: ``"auto"`` (= tangent with a surface, isotropic without), ``"tangent"``,
+        ``"isotropic"`` or ``"none"`` (the paper's plain shift).
+    spacing: one r for every point instead of the neighbour distances.
+    surface_tolerance: the bisection tolerance the surface samples were found with (rad): S is
+        within tolerance/2 of each, which the tangent margin charges.
+    oracle: exact collision check ``q (N, k) → bool (N,)``. With it, the margin is replaced by a
+        *search*: :func:`search_surface_max` from the ``search_seeds`` samples with the highest
+        bound and the ``search_seeds`` highest values (radius = their gap, at most
+        ``max_search_radius``), bisection to ``tolerance``; the offset is the highest value found
+        + 2 ‖∇f‖ tolerance (never below the plain shift, nor the interior term).
+    """
     fm = approx._require_fitted()
-    q = as_finite_array(q_collide, "q_collide", fm.n_dims).reshape(-1, fm.n_dims)
-    if len(q) == 0:
+    k = fm.n_dims
+    q = as_finite_array(q_collide, "q_collide", k).reshape(-1, k)
+    s = None if surface is None else as_finite_array(surface, "surface", k).reshape(-1, k)
+    if len(q) == 0 and (s is None or len(s) == 0):
         raise InputError("q_collide is empty: calibration needs the colliding configurations of the dataset")
     if margin not in MARGINS:
         raise InputError(f"margin must be one of {MARGINS}, got {margin!r}")
+    if margin == "auto":
+        margin = "tangent" if s is not None and len(s) > 0 else "isotropic"
+    if margin == "tangent" and (s is None or len(s) == 0):
+        raise InputError("margin='tangent' needs the surface samples (surface=...)")
     if not (isinstance(safety, (int, float)) and math.isfinite(safety) and safety >= 0):
         raise InputError(f"safety must be a finite number ≥ 0, got {safety!r}")
-    raw = approx.predict_raw(q)
-    grad_norm = np.linalg.norm(approx.gradient(q), axis=-1)
+    if not (isinstance(surface_tolerance, (int, float)) and math.isfinite(surface_tolerance) and surface_tolerance >= 0):
+        raise InputError(f"surface_tolerance must be a finite number ≥ 0 (rad), got {surface_tolerance!r}")
+    if spacing is not None and not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing >= 0):
+        raise InputError(f"spacing must be a finite number ≥ 0 (radians), got {spacing!r}")
+    if oracle is not None and not callable(oracle):
+        raise InputError(f"oracle must be a function q (N, k) → bool (N,), got {type(oracle).__name__}")
+    if d_collide is not None:
+        d_collide = as_finite_array(d_collide, "d_collide").reshape(-1)
+        if d_collide.shape != (len(q),):
+            raise InputError(f"d_collide must have one dS per row of q_collide ({len(q)}), got {d_collide.shape}")
+
+    torus = _Torus(fm.periodic, fm.box)
+    pts = q if s is None else np.vstack([q, s])
+    raw = approx.predict_raw(pts)
     base = float(raw.max())
-    if margin == "none":
-        bound, r = raw, np.zeros(len(q))
-    else:
-        if spacing is None:
-            r = local_spacing(q, fm.periodic, fm.box, neighbours)
+    offset = base
+    r = np.zeros(1)
+    tangent_max = float("nan")
+    calls, n_points = 0, len(pts)
+    if margin == "isotropic":
+        r = np.full(len(pts), float(spacing)) if spacing is not None else local_spacing(pts, fm.periodic, fm.box)
+        offset = float(np.max(raw + safety * np.linalg.norm(approx.gradient(pts), axis=-1) * r))
+    if s is not None and len(s) > 0:
+        tol_s = np.full(len(s), float(surface_tolerance))
+        if surface_normal is None:
+            normal = pca_normals(s, fm.periodic, fm.box, tol_s) if k > 1 else np.ones((len(s), 1))
         else:
-            if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing >= 0):
-                raise InputError(f"spacing must be a finite number ≥ 0 (radians), got {spacing!r}")
-            r = np.full(len(q), float(spacing))
-        bound = raw + safety * grad_norm * r
-    i = int(np.argmax(bound))
-    offset = float(bound[i])
+            normal = as_finite_array(surface_normal, "surface_normal", k).reshape(-1, k)
+            if normal.shape != s.shape:
+                raise InputError(f"surface_normal must have the shape of surface {s.shape}, got {normal.shape}")
+            normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-300)
+        # an empty tangent cone is charged at least the resolution of the colliding samples
+        fallback = float(np.median(local_spacing(q, fm.periodic, fm.box))) if len(q) > 2 * k else 0.0
+        raw_s, tangent, r_s, grad_s = _tangent_terms(approx, s, normal, torus, spacing, k, fallback, tol_s)
+        tangent_max = float(tangent.max())
+        if margin == "tangent":
+            r = r_s
+            inner = approx.predict_raw(q) if len(q) else np.full(1, -np.inf)
+            if d_collide is not None and len(q) > 1:
+                r_q = np.full(len(q), float(spacing)) if spacing is not None else local_spacing(q, fm.periodic, fm.box)
+                deep = np.flatnonzero(np.abs(d_collide) > r_q)
+                flat = deep[np.linalg.norm(approx.gradient(q[deep]), axis=-1) < 0.5]
+                inner[flat] += safety * 0.5 * r_q[flat]
+            bound = _surface_bound(raw_s, tangent, r_s, grad_s, tol_s, safety)
+            offset = float(max(inner.max(), bound.max()))
+        if oracle is not None and search_seeds > 0 and margin != "none":
+            # seeds: the samples with the highest bound (where a higher value may hide) and the
+            # highest value; each searches its neighbourhood of S for a higher f with the oracle
+            bound_s = _surface_bound(raw_s, tangent, r_s, grad_s, tol_s, 1.0)
+            pick = np.unique(np.concatenate([np.argsort(bound_s)[::-1][:search_seeds],
+                                             np.argsort(raw_s)[::-1][:search_seeds]]))
+            radius = np.clip(r_s[pick], 4 * tolerance, max_search_radius)
+            found = search_surface_max(approx, s[pick], radius, oracle, tolerance=tolerance, seed=seed)
+            calls = found.oracle_calls
+            n_points += len(found.colliding)
+            # the colliding end is within `tolerance` of S; a point of S next to it may be higher by
+            # ‖∇f‖ · tolerance — charged twice
+            searched = max(found.value, base) + 2.0 * found.gradient_norm * tolerance
+            offset = float(max(searched, inner.max() if margin == "tangent" else base))
+            margin = margin + "+search"
     if apply:
         approx.offset = offset
     return Calibration(
@@ -124,10 +445,10 @@ def calibrate_offset(
         margin=offset - base,
         margin_kind=margin,
         safety=float(safety),
-        n_points=int(len(q)),
-        argmax=i,
-        median_spacing=float(np.median(r)),
-        max_gradient_norm=float(grad_norm.max()),
+        n_points=int(n_points),
+        median_spacing=float(np.median(r)) if margin != "none" else 0.0,
+        max_tangent_gradient=tangent_max,
+        oracle_calls=int(calls),
     )
 
 

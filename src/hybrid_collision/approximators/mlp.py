@@ -86,7 +86,9 @@ class MLPApproximator(Approximator):
         (colliding with prediction > τ − margin, free with prediction < τ + margin) and continues
         L-BFGS for ``refine_iter`` iterations from the current weights. It spends capacity where
         the lost range is decided — the max error on the colliding side and the free points that
-        the shift would swallow — instead of on the RMSE.
+        the shift would swallow — instead of on the RMSE. ``refine_mode="additive"`` grows a
+        weight by (factor − 1) × (its initial weight) per round it is on the wrong side, instead
+        of multiplying it (gentler on the distance field).
     chunk: L-BFGS iterations per warm-started ``MLPRegressor.fit`` call.
     progress: show a tqdm bar on stderr.
     """
@@ -112,6 +114,7 @@ class MLPApproximator(Approximator):
         refine_margin: float = 0.01,
         refine_factor: float = 2.0,
         refine_iter: int = 1000,
+        refine_mode: str = "multiplicative",
         chunk: int = 500,
         progress: bool = False,
     ):
@@ -130,6 +133,9 @@ class MLPApproximator(Approximator):
         self.refine_margin = float(refine_margin)
         self.refine_factor = float(refine_factor)
         self.refine_iter = int(refine_iter)
+        self.refine_mode = str(refine_mode)
+        if self.refine_mode not in ("multiplicative", "additive"):
+            raise InputError(f"refine_mode must be 'multiplicative' or 'additive', got {refine_mode!r}")
         self.chunk = int(chunk)
         self.progress = bool(progress)
         if self.alpha < 0 or self.max_iter < 1 or self.tol <= 0 or self.n_restarts < 1 or self.chunk < 1:
@@ -226,7 +232,9 @@ class MLPApproximator(Approximator):
         )
         done = self._lbfgs(reg, x, y, sample_weight, self.max_iter, bar)
         if self.refine_rounds:
-            w = np.ones(len(y)) if sample_weight is None else sample_weight / sample_weight.mean()
+            w0 = np.ones(len(y)) if sample_weight is None else sample_weight / sample_weight.mean()
+            w = w0.copy()
+            hits = np.zeros(len(y))
             coll = d <= 0.0
             mu, sigma = scale
             for _ in range(self.refine_rounds):
@@ -235,7 +243,11 @@ class MLPApproximator(Approximator):
                 pred = reg.predict(x) * sigma + mu
                 tau = pred[coll].max()
                 wrong = (coll & (pred > tau - self.refine_margin)) | (~coll & (pred < tau + self.refine_margin))
-                w = np.where(wrong, w * self.refine_factor, w)
+                if self.refine_mode == "multiplicative":
+                    w = np.where(wrong, w * self.refine_factor, w)
+                else:
+                    hits += wrong
+                    w = w0 * (1.0 + (self.refine_factor - 1.0) * hits)
                 w /= w.mean()
                 done += self._lbfgs(reg, x, y, w, self.refine_iter, bar)
         return reg, done

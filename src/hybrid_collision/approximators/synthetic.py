@@ -36,6 +36,25 @@ class Ball:
         g = np.where((n > 0)[..., None], v / safe[..., None], 0.0)
         return n - self.radius, g
 
+    def boundary(self, spacing: float) -> np.ndarray:
+        """Points on the circle every ``spacing`` (2-D only)."""
+        if len(self.center) != 2:
+            raise NotImplementedError("boundary sampling is implemented for 2-D shapes")
+        n = max(8, int(math.ceil(TWO_PI * self.radius / spacing)))
+        t = TWO_PI * np.arange(n) / n
+        return np.asarray(self.center) + self.radius * np.stack([np.cos(t), np.sin(t)], axis=-1)
+
+
+def _polyline_points(vertices: np.ndarray, spacing: float) -> np.ndarray:
+    a = vertices
+    b = np.roll(a, -1, axis=0)
+    pts = []
+    for p, r in zip(a, b):
+        n = max(1, int(math.ceil(np.linalg.norm(r - p) / spacing)))
+        t = np.arange(n)[:, None] / n
+        pts.append(p + t * (r - p))
+    return np.vstack(pts)
+
 
 @dataclass(frozen=True)
 class Box:
@@ -61,6 +80,15 @@ class Box:
         g_in = s * (np.arange(k) == np.argmax(e, axis=-1)[..., None])
         g_local = np.where((n_out > 0)[..., None], g_out, g_in)
         return value, g_local @ rot.T
+
+    def boundary(self, spacing: float) -> np.ndarray:
+        """Points on the outline every ``spacing`` (2-D, sharp corners only)."""
+        if len(self.center) != 2 or self.rounding:
+            raise NotImplementedError("boundary sampling is implemented for sharp 2-D boxes")
+        hx, hy = self.half
+        corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+        rot = np.eye(2) if self.rotation is None else np.asarray(self.rotation)
+        return np.asarray(self.center) + _polyline_points(corners, spacing) @ rot.T
 
 
 @dataclass(frozen=True)
@@ -90,6 +118,10 @@ class Polygon:
         sign = np.where(inside, -1.0, 1.0)
         g = dvec / np.where(dmin > 0, dmin, 1.0)[..., None]
         return sign * dmin, sign[..., None] * g
+
+    def boundary(self, spacing: float) -> np.ndarray:
+        """Points on the edges every ``spacing`` (at most)."""
+        return _polyline_points(np.asarray(self.vertices, dtype=np.float64), spacing)
 
 
 @dataclass(frozen=True)
@@ -139,6 +171,13 @@ class TorusField:
                 best = np.where(closer, np.abs(value), best)
                 grad = np.where(closer[..., None], g, grad)
         return best, grad, inside
+
+    def boundary_points(self, spacing: float = 1e-3) -> np.ndarray:
+        """Points exactly on the collision surface (wrapped to the box), at most ``spacing`` apart
+        along it (2-D fields). Polygon bands repeat over 3 periods (duplicates are harmless); the
+        band's closing edges, far outside the box, are dropped."""
+        pts = wrap(np.vstack([p.shape.boundary(spacing) for p in self.shapes]))
+        return pts[np.abs(self.distance(pts)) < 1e-9]
 
     def in_collision(self, q) -> np.ndarray:
         """Boolean oracle (the role coal plays for a robot)."""
@@ -225,16 +264,22 @@ class SyntheticDataset:
     surface: np.ndarray  # (M, k) bisection results (midpoint of the final bracket)
     inside: np.ndarray  # (M, k) colliding end of each final bracket
     outside: np.ndarray  # (M, k) free end of each final bracket
+    surface_normal: np.ndarray  # (M, k) exact ∇dS at the surface points (unit, towards free space)
     n_random: int
     tolerance: float
     meta: dict = field(default_factory=dict)
 
     @property
+    def colliding(self) -> np.ndarray:
+        """Colliding random points and the colliding end of every bracket."""
+        coll = self.q[: self.n_random][self.in_collision[: self.n_random]]
+        return np.vstack([coll, self.inside])
+
+    @property
     def calibration_points(self) -> np.ndarray:
         """Colliding configurations for the conservative offset: colliding random points, surface
         points and colliding bracket ends (paper §V-A + DESIGN §9)."""
-        coll = self.q[: self.n_random][self.in_collision[: self.n_random]]
-        return np.vstack([coll, self.surface, self.inside])
+        return np.vstack([self.colliding, self.surface])
 
 
 def sample_dataset(field_: TorusField, n_random: int, n_surface: int, tolerance: float = 1e-3, seed: int = 0) -> SyntheticDataset:
@@ -268,6 +313,7 @@ def sample_dataset(field_: TorusField, n_random: int, n_surface: int, tolerance:
         surface=surface,
         inside=wrap(hi),
         outside=wrap(lo),
+        surface_normal=field_.gradient(surface),
         n_random=n_random,
         tolerance=tolerance,
         meta={"field": field_.name, "seed": seed},
