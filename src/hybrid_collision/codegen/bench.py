@@ -97,7 +97,8 @@ def bench_model(
 
     ``machine``, ``python_us`` (``model.evaluate`` on one q), ``python_batch_us`` (on a batch of
     ``python_batch``), ``c_us`` / ``c_batch_us`` (``<p>_distances`` single calls / ``_batch``,
-    timed in C), ``c_torque_us`` / ``c_torque_batch_us`` (``<p>_safety_torque``),
+    timed in C; medians, ``c_min_us`` the fastest run), ``c_torque_us`` / ``c_torque_batch_us``
+    (``<p>_safety_torque``),
     ``ctypes_us`` (one configuration through the Python loader), ``coal_mesh_us`` (exact mesh
     distances of the same pairs, ``coal_configs`` configurations), ``codegen_seconds``
     (symbolic graph + C emission), ``compile_seconds``, ``instructions`` (callgrind counts per
@@ -140,6 +141,8 @@ def bench_model(
             c_batch_us=t_dist.us_per_call_batch,
             c_torque_us=t_tau.us_per_call,
             c_torque_batch_us=t_tau.us_per_call_batch,
+            c_min_us=min(t_dist.runs_us),
+            c_torque_min_us=min(t_tau.runs_us),
             c_runs_us=list(t_dist.runs_us),
             c_torque_runs_us=list(t_tau.runs_us),
             operations={f.name: f.n_operations for f in code.functions},

@@ -471,7 +471,8 @@ def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math, fast_tan
             name = f"w{outs[0]}"
             ops.text[outs[0]], ops.uses[outs[0]] = name, frozenset([name])
             stmts.append((name, rhs, uses))
-    # liveness: keep what an output needs
+    # liveness: keep what an output needs. The order stays CasADi's depth-first one: measured
+    # faster than ASAP/ALAP level orders, which interleave the pairs but spill (Solo12: 0.80 vs 1.8 µs)
     live: set[str] = set()
     kept: list[tuple[str | None, str]] = []
     for target, rhs, uses in reversed(stmts):
