@@ -257,6 +257,15 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_demo(args) -> int:
+    from hybrid_collision.demo import run_demo
+
+    summary = run_demo(args.robot, args.output, quick=args.quick, force=args.force, seed=args.seed,
+                       jobs=args.jobs, progress=None)
+    print(f"report: {args.output}/report.md  summary: {args.output}/summary.json  ({summary['seconds']:.0f} s)")
+    return 0
+
+
 # ----------------------------------------------------------------------------------------------
 
 
@@ -328,6 +337,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out-dir", metavar="DIR", help="where to build the C (default: a temporary folder)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_bench)
+    p = sub.add_parser("demo", help="the main job: build, codegen, simulate, benchmark, report")
+    p.add_argument("robot", nargs="?", default="solo12", metavar="ROBOT",
+                   help="built-in config name or TOML path (default solo12)")
+    p.add_argument("-o", "--output", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
+    p.add_argument("--quick", action="store_true", help="smaller datasets and grids (a few minutes)")
+    p.add_argument("--force", action="store_true", help="rebuild every cached step")
+    p.add_argument("--seed", type=int, default=0, help="seed of every sampler and trainer (default 0)")
+    p.add_argument("--jobs", type=int, default=2, help="processes for the collision oracle (default 2)")
+    p.set_defaults(func=cmd_demo)
     return parser
 
 
