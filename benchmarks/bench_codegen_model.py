@@ -90,6 +90,7 @@ def main() -> None:
         r["architecture"] = model.learned_pairs[0].approximator.architecture
         r["train_seconds"] = train
         r["torque_extra_us"] = r["c_torque_us"] - r["c_us"]
+        r["torque_extra_min_us"] = r["c_torque_min_us"] - r["c_min_us"]
         r["target_us"] = TARGETS[key]
         if args.variants and key == "solo12_2d":
             r["variants"] = [
@@ -110,7 +111,8 @@ def main() -> None:
         print(f"  C distances + Jacobians   {r['c_us']:8.3f} µs/call (min {r['c_min_us']:.3f}), batched "
               f"{r['c_batch_us']:.3f} µs/config   target ≤ {r['target_us']} µs: {'met' if ok else 'MISSED'}")
         print(f"  C safety torque           {r['c_torque_us']:8.3f} µs/call (min {r['c_torque_min_us']:.3f}), "
-              f"{r['torque_extra_us']:+.3f} µs over distances (target ≤ +0.2)")
+              f"{r['torque_extra_us']:+.3f} µs over distances (fastest runs {r['torque_extra_min_us']:+.3f}; "
+              f"target ≤ +0.2)")
         if r["instructions"]:
             print(f"  callgrind instructions    {r['instructions']['distances']:8.0f} (distances), "
                   f"{r['instructions']['safety_torque']:.0f} (safety torque) per call")

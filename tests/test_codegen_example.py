@@ -36,7 +36,9 @@ def test_example_controller_builds_and_agrees(solo12, solo12_config, tmp_path):
     np.testing.assert_allclose([float(got[p]) for p in ref.pair_names], ref.distances, rtol=0, atol=1e-8)
     rows = re.findall(r"^pair \S+ d=\S+ dd/dq0=(\S+)", text, re.MULTILINE)
     np.testing.assert_allclose([float(r) for r in rows], ref.jacobians[:, 0], rtol=0, atol=1e-8)
-    tau = [float(t) for t in re.findall(r"^tau \d+ safety=(\S+)", text, re.MULTILINE)]
+    joints = re.findall(r"^tau (\S+) safety=(\S+)", text, re.MULTILINE)
+    assert [j for j, _ in joints] == model.joint_names
+    tau = [float(t) for _, t in joints]
     expected = SafetyController(model).torque(Q, V)
     assert np.abs(expected).max() > 0.1  # the example state activates the safety layer
     np.testing.assert_allclose(tau, expected, rtol=0, atol=1e-8)

@@ -168,6 +168,9 @@ def test_strict_c89_and_later_standards(solo_lib, solo_lib_float):
     assert ("int solo12_distances(const solo12_real q[SOLO12_NQ], solo12_real d[SOLO12_NPAIRS], "
             "solo12_real J[SOLO12_NPAIRS * SOLO12_NQ])") in h
     assert "int solo12_safety_torque(" in h and "int solo12_distances_batch(" in h
+    assert "extern const char *const solo12_joint_names[SOLO12_NQ];" in h
+    table = (ctypes.c_char_p * 12).in_dll(solo_lib._dll, "solo12_joint_names")
+    assert [t.decode() for t in table] == solo_lib.joint_names == hc.load_robot("solo12").joint_names
 
 
 def test_float_build_within_float_precision(solo_lib, solo_lib_float):
@@ -437,3 +440,33 @@ def test_solo12_3d_shoulders_48_18(solo12, tmp_path):
     np.testing.assert_allclose(out.distances, ref.distances, rtol=0, atol=1e-10)
     np.testing.assert_allclose(out.jacobians, ref.jacobians, rtol=0, atol=1e-10)
     np.testing.assert_allclose(lib.torque(q, v), SafetyController(model).torque(q, v), rtol=0, atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- other approximators
+
+
+@pytest.mark.parametrize("method", ["svr", "fourier"])
+def test_svr_and_fourier_pairs_generate_exactly(solo12, solo12_config, method, tmp_path):
+    """Every approximator with to_casadi / gradient_to_casadi is generated (mirrored pairs too)."""
+    from hybrid_collision.approximators.fourier import FourierApproximator
+    from hybrid_collision.approximators.svr import SVRApproximator
+
+    if method == "svr":
+        ds = sample_dataset(solo12_shoulder(solo12, "FL"), 100, 20, seed=1, progress=False)
+        approx = SVRApproximator(n_train=60).fit(ds.q, ds.d)
+    else:  # fitted on a grid (its contract); any smooth periodic field will do
+        g = np.linspace(-np.pi, np.pi, 12, endpoint=False)
+        q0, q1 = np.meshgrid(g, g, indexing="ij")
+        approx = FourierApproximator(26).fit_grid(np.cos(q0) + 0.4 * np.sin(2 * q1 - q0) - 0.3)
+    base = build_capsule_model(solo12_config, solo12)
+    learned = []
+    for pair in solo12_config.joint_space_pairs:
+        leg = pair.name.split(":")[1][:2]
+        learned.append(LearnedPair(pair.name, pair.joints, np.array([solo12.joint_index(j) for j in pair.joints]),
+                                   np.array(SOLO_SIGNS[leg], dtype=float), approx, solo12_config.joint_space_pairs[0].name))
+    model = assemble_model(solo12_config, solo12, base.capsules, learned)
+    lib = generate_c(model, tmp_path)
+    q = _random_configurations(2000, 13)
+    ref, out = model.evaluate(q), lib.evaluate(q)
+    np.testing.assert_allclose(out.distances, ref.distances, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(out.jacobians, ref.jacobians, rtol=0, atol=1e-10)

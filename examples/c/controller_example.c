@@ -52,7 +52,7 @@ int main(void)
   }
   for (j = 0; j < SOLO12_NQ; ++j) {
     tau[j] += tau_safety[j];
-    printf("tau %d safety=%.9f total=%.9f\n", j, (double)tau_safety[j], (double)tau[j]);
+    printf("tau %s safety=%.9f total=%.9f\n", solo12_joint_names[j], (double)tau_safety[j], (double)tau[j]);
   }
 
   /* A NaN from a broken sensor is reported, never propagated: code 1 (q), outputs zeroed. */
