@@ -101,7 +101,8 @@ def bench_model(
     (``<p>_safety_torque``),
     ``ctypes_us`` (one configuration through the Python loader), ``coal_mesh_us`` (exact mesh
     distances of the same pairs, ``coal_configs`` configurations), ``codegen_seconds``
-    (symbolic graph + C emission), ``compile_seconds``, ``instructions`` (callgrind counts per
+    (symbolic graph + C emission), ``compile_seconds`` (0 with ``compile_reused``: an identical
+    library was already in ``out_dir``), ``instructions`` (callgrind counts per
     call, ``None`` without valgrind), ``operations`` (arithmetic operations in the generated
     straight-line code), and sizes. Configurations are uniform in [−π, π]ⁿ (seeded)."""
     rng = np.random.default_rng(seed)
@@ -131,6 +132,7 @@ def bench_model(
         info = lib.generation
         result["codegen_seconds"] = info["symbolic_seconds"] + info["emit_seconds"]
         result["compile_seconds"] = info["compile_seconds"]
+        result["compile_reused"] = bool(info.get("compile_reused", False))
         result["generate_total_seconds"] = total
         code = lib.code
         samples_q = [q_batch[:64]]

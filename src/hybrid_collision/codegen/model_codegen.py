@@ -137,7 +137,8 @@ def generate_c(
     C89 flags enforced) and return the loaded :class:`CompiledCollisionModel`, else the
     :class:`GeneratedCode` description. ``name`` overrides the model name (the C prefix is its
     sanitised form). Timings: ``.generation["symbolic_seconds"]``, ``["emit_seconds"]``,
-    ``["compile_seconds"]`` of the returned object (``.info[...]`` of a GeneratedCode)."""
+    ``["compile_seconds"]`` of the returned object (``.info[...]`` of a GeneratedCode); an
+    identical library already in ``out_dir`` is reused (``["compile_reused"]``, 0 s)."""
     if precision not in PRECISIONS:
         raise ConfigError(f"precision must be one of {PRECISIONS}, got {precision!r}")
     start = time.perf_counter()
@@ -159,6 +160,7 @@ def generate_c(
     info.update(
         library=build.library.name,
         compile_seconds=build.seconds,
+        compile_reused=build.seconds == 0.0,  # an identical library was already in out_dir
         compile_command=_command(build),
     )
     code = dataclasses.replace(code, info={MODEL_INFO_KEY: info})
