@@ -1,5 +1,5 @@
 # Two entry points for a fresh machine (Python ≥ 3.11, a C compiler):
-#   make demo   installs into .venv and runs the main job
+#   make demo   installs into .venv and runs the main job (ARGS=--quick for the short one)
 #   make test   installs into .venv and runs the test suite
 PYTHON ?= python3
 VENV ?= .venv
@@ -10,14 +10,13 @@ BIN = $(VENV)/bin
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[test]"
 	touch $@
 
 install: $(VENV)/.installed
 
 demo: $(VENV)/.installed
-	$(BIN)/hybrid-collision fit-capsules solo12
+	$(BIN)/hybrid-collision demo -o $(OUT) $(ARGS)
 
 test: $(VENV)/.installed
 	$(BIN)/python -m pytest -q
