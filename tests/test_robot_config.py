@@ -144,3 +144,39 @@ def test_load_config_errors(tmp_path):
         hc.load_config(bad)
     with pytest.raises(hc.ConfigError, match="not found"):
         hc.load_config(tmp_path / "missing.toml")
+
+
+@pytest.mark.parametrize(
+    "geometry",
+    [__import__("coal").Box(0.1, 0.2, 0.3), __import__("coal").Cylinder(0.05, 0.2),
+     __import__("coal").Sphere(0.07), __import__("coal").Capsule(0.03, 0.1)],
+    ids=["box", "cylinder", "sphere", "capsule"],
+)
+def test_primitive_hull_points_contain_the_primitive(geometry):
+    """Every point of the primitive (sampled densely on its surface with coal's own distance) lies in
+    the convex hull of our points."""
+    import coal
+    from scipy.spatial import ConvexHull
+
+    from hybrid_collision.robot import primitive_hull_points
+
+    hull = ConvexHull(primitive_hull_points(geometry))
+    rng = np.random.default_rng(0)
+    directions = rng.normal(size=(1500, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    # surface points: from far away along each direction, the witness point on the primitive
+    probe = coal.Sphere(1e-9)
+    points = []
+    for u in directions:
+        res = coal.DistanceResult()
+        coal.distance(geometry, coal.Transform3s(), probe, coal.Transform3s(np.eye(3), 5.0 * u),
+                      coal.DistanceRequest(), res)
+        points.append(res.getNearestPoint1())
+    inside = np.array(points) @ hull.equations[:, :3].T + hull.equations[:, 3]
+    assert inside.max() <= 1e-12
+
+
+def test_talos_bodies_with_primitive_geometries_have_vertices():
+    robot = hc.load_robot("talos")
+    vertices = robot.body_vertices("arm_left_7_link")  # mesh + two cylinders (force-torque sensor)
+    assert vertices.shape[1] == 3 and len(vertices) > 100

@@ -8,6 +8,7 @@
 
 from hybrid_collision import config
 from hybrid_collision.build import build_capsule_model, build_model
+from hybrid_collision.codegen import CompiledCollisionModel, generate_c, load_compiled
 from hybrid_collision.config import CollisionConfig, load_config
 from hybrid_collision.controller import SafetyController, SafetyOutput
 from hybrid_collision.errors import (
@@ -26,6 +27,7 @@ __version__ = "0.1.0"
 __all__ = [
     "CollisionConfig",
     "CollisionResult",
+    "CompiledCollisionModel",
     "ConfigError",
     "HybridCollisionError",
     "HybridCollisionModel",
@@ -38,6 +40,8 @@ __all__ = [
     "build_capsule_model",
     "build_model",
     "config",
+    "generate_c",
+    "load_compiled",
     "load_config",
     "load_model",
     "load_robot",

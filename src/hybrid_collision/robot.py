@@ -111,15 +111,19 @@ class Robot:
         return ids
 
     def geometry_vertices(self, geometry_id: int) -> np.ndarray:
-        """Mesh vertices of one collision geometry, expressed in its parent *joint* frame (m)."""
+        """Vertices of one collision geometry in its parent *joint* frame (m): the mesh vertices,
+        or for a primitive (box, cylinder, sphere, capsule) points whose convex hull contains it."""
         obj = self.collision_model.geometryObjects[geometry_id]
         geom = obj.geometry
-        if not hasattr(geom, "vertices"):
-            raise RobotError(
-                f"collision geometry {obj.name!r} is a {type(geom).__name__}, not a mesh; "
-                "give an explicit capsule for its body in the config"
-            )
-        local = np.asarray(geom.vertices(), dtype=float)
+        if hasattr(geom, "vertices"):
+            local = np.asarray(geom.vertices(), dtype=float)
+        else:
+            local = primitive_hull_points(geom)
+            if local is None:
+                raise RobotError(
+                    f"collision geometry {obj.name!r} is a {type(geom).__name__}: neither a mesh nor a "
+                    "box/cylinder/sphere/capsule; give an explicit capsule for its body in the config"
+                )
         if local.size == 0:
             raise RobotError(f"collision mesh of {obj.name!r} has no vertices (file {obj.meshPath!r})")
         rot, trans = obj.placement.rotation, obj.placement.translation
@@ -131,6 +135,43 @@ class Robot:
         in_joint = np.vstack([self.geometry_vertices(i) for i in self.body_geometry_ids(body)])
         placement = self.model.frames[self.body_frame_id(body)].placement  # link in joint frame
         return (in_joint - placement.translation) @ placement.rotation
+
+
+def _circle(radius: float, n: int = 48) -> np.ndarray:
+    """Vertices (n, 2) of a regular polygon *circumscribing* the circle (it contains the circle)."""
+    angles = 2 * np.pi * np.arange(n) / n
+    r = radius / np.cos(np.pi / n)
+    return np.stack([r * np.cos(angles), r * np.sin(angles)], axis=1)
+
+
+def _sphere(radius: float, n_lat: int = 12, n_lon: int = 24) -> np.ndarray:
+    """Points whose convex hull contains the sphere: latitude circles of a circumscribed
+    polyhedron (each inflated so that its polygon, and the bands between circles, cover the sphere)."""
+    lat = np.linspace(-np.pi / 2, np.pi / 2, n_lat + 1)
+    scale = 1.0 / (np.cos(np.pi / n_lon) * np.cos(np.pi / (2 * n_lat)))
+    pts = []
+    for phi in lat:
+        ring = _circle(radius * np.cos(phi), n_lon)
+        pts.append(np.column_stack([ring, np.full(n_lon, radius * np.sin(phi))]) * scale)
+    return np.vstack(pts)
+
+
+def primitive_hull_points(geom) -> np.ndarray | None:
+    """Points (N, 3) in the primitive's own frame whose convex hull contains it, or None."""
+    import coal
+
+    if isinstance(geom, coal.Box):
+        h = np.asarray(geom.halfSide, dtype=float)
+        return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+    if isinstance(geom, coal.Cylinder):
+        ring = _circle(geom.radius)
+        return np.vstack([np.column_stack([ring, np.full(len(ring), z)]) for z in (-geom.halfLength, geom.halfLength)])
+    if isinstance(geom, coal.Sphere):
+        return _sphere(geom.radius)
+    if isinstance(geom, coal.Capsule):
+        ball = _sphere(geom.radius)
+        return np.vstack([ball + [0, 0, -geom.halfLength], ball + [0, 0, geom.halfLength]])
+    return None
 
 
 def _check_joints(model: pin.Model, name: str) -> None:
