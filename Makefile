@@ -6,7 +6,7 @@ VENV ?= .venv
 OUT ?= out/demo
 BIN = $(VENV)/bin
 
-.PHONY: demo test test-all install clean
+.PHONY: demo test test-all install clean builtin-model
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,3 +26,7 @@ test-all: $(VENV)/.installed
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis
+
+# The shipped built-in model (hc.load_model("solo12")); rebuild after changing the pipeline.
+builtin-model: $(VENV)/.installed
+	$(BIN)/hybrid-collision build solo12 -o src/hybrid_collision/robots/solo12_model.npz --jobs 2

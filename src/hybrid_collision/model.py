@@ -181,6 +181,9 @@ class HybridCollisionModel:
         try:
             with open(tmp, "wb") as fh:
                 np.savez(fh, meta=np.array(json.dumps(meta, allow_nan=False)), **arrays)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):
