@@ -173,3 +173,16 @@ def test_conservative_against_meshes(model, n):
     assert hits[:, :20].any() and hits[:, 20:].any()  # the sample reaches both kinds of collision
     missed = hits & (d > 0)
     assert not missed.any(), [(model.pair_names[k], q[i]) for i, k in np.argwhere(missed)[:5]]
+
+
+def test_builtin_model_is_conservative_on_10000_configurations():
+    """The shipped model: every configuration in exact mesh collision for a modelled pair has that
+    pair's model distance ≤ 0 (and so some distance ≤ 0), on 10 000 uniform configurations."""
+    model = hc.load_model("solo12")
+    q = _random_q(10_000, seed=11)
+    hits = _mesh_collisions(model.robot, model, q)
+    d = model.evaluate(q, jacobians=False).distances
+    assert hits[:, :20].sum() > 100 and hits[:, 20:].sum() > 1000
+    missed = hits & (d > 0)
+    assert not missed.any(), [(model.pair_names[k], q[i]) for i, k in np.argwhere(missed)[:5]]
+    assert np.all((d <= 0).any(axis=1)[hits.any(axis=1)])
