@@ -10,8 +10,8 @@ Problems:
   grid): the real robot. Truth on the grid = the oracle's labels and the dataset's dS.
 
 For each recipe: fit, calibrate on colliding random points + colliding bracket ends + surface
-samples, with margin none / tangent / isotropic, then count false negatives (grid / exact surface)
-and the lost range on the grid.
+samples — plain shift (none), tangent bound, search with the exact oracle — then count false
+negatives (grid / exact surface) and the lost range on the grid.
 
     .venv/bin/python benchmarks/approximator_probe.py --hidden 8 --recipes plain,w,clipw,refine
 """
@@ -28,7 +28,7 @@ import numpy as np
 from hybrid_collision.approximators import MLPApproximator, calibrate_offset, surface_weights
 from hybrid_collision.approximators import synthetic as syn
 
-MARGINS = ("none", "tangent", "isotropic")
+MARGINS = ("none", "tangent", "search")
 
 RECIPES = {
     "plain": {},
@@ -64,6 +64,16 @@ RECIPES = {
                      "n_restarts": 4},
     "add-clip5": {"clip": (-0.3, 0.5), "weights": 0.05, "refine_rounds": 20, "refine_mode": "additive",
                   "refine_factor": 3.0},
+    "add-clip5-restarts": {"clip": (-0.3, 0.5), "weights": 0.05, "refine_rounds": 20, "refine_mode": "additive",
+                           "refine_factor": 3.0, "n_restarts": 4},
+    "add-clip5-40": {"clip": (-0.3, 0.5), "weights": 0.05, "refine_rounds": 40, "refine_mode": "additive",
+                     "refine_factor": 3.0},
+    "add-clip5-w02": {"clip": (-0.3, 0.5), "weights": 0.02, "refine_rounds": 20, "refine_mode": "additive",
+                      "refine_factor": 3.0},
+    "add-10k": {"weights": 0.05, "refine_rounds": 20, "refine_mode": "additive", "refine_factor": 3.0,
+                "max_iter": 10000},
+    "add-clip5-10k": {"clip": (-0.3, 0.5), "weights": 0.05, "refine_rounds": 20, "refine_mode": "additive",
+                      "refine_factor": 3.0, "max_iter": 10000},
     "clip1w": {"clip": (-0.1, 0.3), "weights": 0.05},
     "clip1w-refine": {"clip": (-0.1, 0.3), "weights": 0.05, "refine_rounds": 10},
     "clip1w-add": {"clip": (-0.1, 0.3), "weights": 0.05, "refine_rounds": 10, "refine_mode": "additive",
@@ -88,19 +98,30 @@ class Problem:
     grid_coll: np.ndarray
     exact_surface: np.ndarray | None  # points exactly on S (known-answer problems only)
     tolerance: float
+    oracle: object  # exact collision check q (N, k) -> bool (N,)
 
 
-def synthetic_problem(n_random, n_surface, tolerance, grid, seed) -> Problem:
+def synthetic_problem(n_random, n_surface, tolerance, grid, seed, labels="exact") -> Problem:
     field = syn.solo_like_2d()
     ds = syn.sample_dataset(field, n_random, n_surface, tolerance, seed=seed)
+    if labels == "sampled":  # dS as the pipeline computes it: distance to the nearest surface *sample*
+        from scipy.spatial import cKDTree
+
+        tree = cKDTree(np.mod(ds.surface + np.pi, 2 * np.pi), boxsize=2 * np.pi)
+        dist = tree.query(np.mod(ds.q + np.pi, 2 * np.pi))[0]
+        ds.d = np.where(ds.in_collision, -dist, dist)
+        ds.d[ds.n_random:] = 0.0
     grid_q = syn.grid(grid, 2)
     grid_d = field.distance(grid_q)
     return Problem(field.name, ds.q, ds.d, ds.colliding, field.distance(ds.colliding), ds.surface, ds.surface_normal, ds.inside, ds.outside,
-                   grid_q, grid_d, grid_d < 0, field.boundary_points(2e-4), tolerance)
+                   grid_q, grid_d, grid_d < 0, field.boundary_points(2e-4), tolerance, field.in_collision)
 
 
-def dataset_problem(path) -> Problem:
+def dataset_problem(path, leg: str, dims: int) -> Problem:
+    import hybrid_collision as hc
     from hybrid_collision.jointspace.dataset import load_dataset
+    from hybrid_collision.jointspace.oracle import CollisionOracle
+    from hybrid_collision.jointspace.presets import solo12_shoulder
 
     ds = load_dataset(path)
     if ds.grid is None:
@@ -112,7 +133,8 @@ def dataset_problem(path) -> Problem:
     colliding_d = np.concatenate([ds.d[:n][coll], inside_d])
     return Problem(ds.meta.get("pair", str(path)), ds.q, ds.d, colliding, colliding_d, ds.surface, ds.surface_normal,
                    ds.surface_inside, ds.surface_outside, ds.grid.q, ds.grid.d.ravel(), ds.grid.in_collision.ravel(),
-                   None, float(ds.meta["tolerance"]))
+                   None, float(ds.meta["tolerance"]),
+                   CollisionOracle(solo12_shoulder(hc.load_robot("solo12"), leg, dims)).in_collision)
 
 
 def run(prob: Problem, hidden, name, recipe, seed) -> dict:
@@ -146,9 +168,10 @@ def run(prob: Problem, hidden, name, recipe, seed) -> dict:
            "iterations": approx.n_iter_, "sup": sup, "restart_scores": approx.restart_scores_,
            "rmse_near": float(np.sqrt(np.mean((raw_grid - prob.grid_d)[near] ** 2)))}
     for margin in MARGINS:
+        kind = {"search": "tangent"}.get(margin, margin)
         cal = calibrate_offset(approx, prob.colliding, d_collide=prob.colliding_d, surface=prob.surface,
-                               surface_normal=prob.surface_normal,
-                               margin=margin)
+                               surface_tolerance=prob.tolerance, margin=kind,
+                               oracle=prob.oracle if margin == "search" else None, seed=seed)
         pred = raw_grid - cal.offset
         row[f"offset_{margin}"] = cal.offset
         row[f"fn_{margin}"] = int(np.count_nonzero(coll & (pred > 0)))
@@ -156,6 +179,7 @@ def run(prob: Problem, hidden, name, recipe, seed) -> dict:
             int(np.count_nonzero(raw_exact - cal.offset > 0)) if prob.exact_surface is not None else -1
         )
         row[f"lost_{margin}"] = 100.0 * float(np.mean(pred[~coll] <= 0))
+        row[f"calls_{margin}"] = cal.oracle_calls
     return row
 
 
@@ -164,18 +188,22 @@ def main() -> None:
     ap.add_argument("--hidden", default="8", help="hidden widths, comma separated (8 | 20 | 48,18)")
     ap.add_argument("--recipes", default="plain,w,clipw,refine")
     ap.add_argument("--dataset", help="a jointspace dataset .npz with a grid (default: the synthetic problem)")
+    ap.add_argument("--leg", default="FL", help="Solo12 leg of the dataset (for the collision oracle)")
+    ap.add_argument("--dims", type=int, default=2, help="2 (HAA, HFE) or 3 (+ KFE)")
     ap.add_argument("--n-random", type=int, default=20000)
     ap.add_argument("--n-surface", type=int, default=4000)
     ap.add_argument("--tolerance", type=float, default=1e-3)
     ap.add_argument("--grid", type=int, default=400)
+    ap.add_argument("--labels", choices=("exact", "sampled"), default="exact",
+                    help="synthetic training labels: exact dS, or distance to the nearest surface sample")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     hidden = tuple(int(h) for h in args.hidden.split(","))
     if args.dataset:
-        prob = dataset_problem(args.dataset)
+        prob = dataset_problem(args.dataset, args.leg, args.dims)
     else:
-        prob = synthetic_problem(args.n_random, args.n_surface, args.tolerance, args.grid, args.seed)
+        prob = synthetic_problem(args.n_random, args.n_surface, args.tolerance, args.grid, args.seed, args.labels)
     rows = []
     for name in args.recipes.split(","):
         row = run(prob, hidden, name, RECIPES[name], args.seed)

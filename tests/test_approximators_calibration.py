@@ -176,3 +176,36 @@ def test_metrics_count_what_they_say(problem2d):
         evaluate_metrics(approx, test.q, test.d, test.in_collision.astype(int), grid, coll)
     with pytest.raises(hc.InputError, match="every grid point"):
         evaluate_metrics(approx, test.q, test.d, test.in_collision, grid, np.ones(len(grid), bool))
+
+
+def _as_dataset(field, ds, n_grid):
+    """A synthetic dataset in the joint-space dataset layout (DESIGN §6)."""
+    from types import SimpleNamespace
+
+    axes = [-math.pi + 2 * math.pi * np.arange(n_grid) / n_grid] * field.n_dims
+    gq = np.stack([m.ravel() for m in np.meshgrid(*axes, indexing="ij")], axis=-1)
+    shape = (n_grid,) * field.n_dims
+    grid = SimpleNamespace(axes=axes, in_collision=field.in_collision(gq).reshape(shape),
+                           d=field.distance(gq).reshape(shape))
+    meta = {"n_random": ds.n_random, "tolerance": ds.tolerance, "box": [[-math.pi, math.pi]] * field.n_dims,
+            "periodic": [True] * field.n_dims}
+    return SimpleNamespace(q=ds.q, d=ds.d, in_collision=ds.in_collision, surface=ds.surface,
+                           surface_inside=ds.inside, meta=meta, grid=grid)
+
+
+@pytest.mark.parametrize("method, options", [("mlp", {"hidden": [6], "max_iter": 300}), ("fourier", {"n_coefficients": 47}),
+                                              ("svr", {"n_train": 400})])
+def test_fit_dataset_pipeline(method, options):
+    from hybrid_collision.approximators.pipeline import fit_dataset
+
+    field = syn.blobs_2d()
+    ds = syn.sample_dataset(field, 2000, 400, seed=8)
+    dataset = _as_dataset(field, ds, 64)
+    result = fit_dataset(dataset, method, options, oracle=field.in_collision, seed=0, timing=False)
+    assert result.metrics.false_negatives == 0
+    assert result.calibration.margin_kind == "tangent+search"
+    summary = result.summary()
+    assert {"method", "architecture", "n_params", "rmse", "offset", "false_negatives", "lost_range_pct"} <= set(summary)
+    assert summary["method"] == method and summary["offset"] == result.approximator.offset
+    # no false negative on exact surface points either
+    assert count_false_negatives(result.approximator, field.boundary_points(1e-3)) == 0

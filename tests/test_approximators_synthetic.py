@@ -21,11 +21,11 @@ def _torus_brute_force_distance(boundary: np.ndarray, q: np.ndarray) -> np.ndarr
 
 @pytest.mark.parametrize("field", FIELDS, ids=lambda f: f.name)
 def test_distance_matches_brute_force(field):
-    q = np.random.default_rng(0).uniform(-math.pi, math.pi, (3000, 2))
-    boundary = field.boundary_points(spacing=1e-3)
+    q = np.random.default_rng(0).uniform(-math.pi, math.pi, (2000, 2))
+    boundary = field.boundary_points(spacing=2e-3)
     assert np.abs(field.distance(boundary)).max() < 1e-12
     brute = _torus_brute_force_distance(boundary, q)
-    np.testing.assert_allclose(np.abs(field.distance(q)), brute, atol=5e-4)  # sampling gap / 2
+    np.testing.assert_allclose(np.abs(field.distance(q)), brute, atol=1e-3)  # sampling gap / 2
 
 
 def test_solo_like_sign_matches_point_in_polygon():

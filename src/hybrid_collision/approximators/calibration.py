@@ -8,8 +8,8 @@ Write f for the fitted function, S for the collision surface.
 **Search (with an oracle — the recommended way).** If ``‖∇f − ∇dS‖ < 1`` in the collision region,
 f has no critical point there and its maximum over the closed collision set is reached on S. So
 the offset is the maximum of f over S, found by :func:`search_surface_max`: pattern searches on S
-(steps normal to ∇f, bisection back onto S with the exact collision check) started from the
-samples where the first-order bound below is loosest and from the highest samples. Offset = the
+(steps normal to ∇f, bisection back onto S with the exact collision check) started from every
+sample whose first-order bound below exceeds the plain shift and from the highest samples. Offset = the
 highest value found + 2‖∇f‖·tolerance (the bisection tolerance). On known-answer problems this
 lands 1e-4 rad above the true supremum, at a few 10⁴ oracle calls.
 
@@ -157,7 +157,10 @@ def _cone_gaps(s, normal, torus, tol, queried: int, fallback: float, rows: np.nd
     real = dist >= 3.0 * tol[rows][:, None]
     basis = np.linalg.svd(normal[rows][:, None, :])[2][:, 1:, :]  # (R, k-1, k) orthonormal complement of n
     proj = np.einsum("mqi,mji->mqj", delta, basis)  # (R, Q, k-1)
-    far = np.maximum(dist.max(axis=1), fallback) if dist.size else np.full(len(rows), fallback)
+    if fallback > 0:
+        far = np.full(len(rows), float(fallback))
+    else:
+        far = dist.max(axis=1) if dist.size else np.zeros(len(rows))
     gap = np.zeros(len(rows))
     empty = np.zeros(len(rows), dtype=bool)
     for sign in (1.0, -1.0):
@@ -178,8 +181,10 @@ def tangent_gaps(surface: np.ndarray, normal: np.ndarray, periodic, box, neighbo
     The k-th nearest neighbour alone misleads at the end of a chain of samples (all neighbours
     behind it, the gap ahead): this measures the gap ahead. Cones are searched among the
     ``neighbours`` nearest samples, then among 16× as many for the samples with an empty cone; a
-    cone still empty gets max(farthest queried sample, ``fallback``). Neighbours closer than
-    3 × ``tol`` (near-duplicates: bisection noise) do not count.
+    cone still empty is charged ``fallback``, and no gap exceeds it (calibrate_offset passes the
+    spacing of the random colliding samples: the resolution at which the collision region is
+    sampled anyway); without a fallback, the farthest queried sample. Neighbours closer than 3 × ``tol`` (near-duplicates:
+    bisection noise) do not count.
     """
     s = np.asarray(surface, dtype=np.float64)
     m, k = s.shape
@@ -192,7 +197,7 @@ def tangent_gaps(surface: np.ndarray, normal: np.ndarray, periodic, box, neighbo
     if empty.any() and m - 1 > neighbours:
         again = rows[empty]
         gap[again], _ = _cone_gaps(s, normal, torus, tol, 16 * neighbours, fallback, again)
-    return gap
+    return np.minimum(gap, fallback) if fallback > 0 else gap
 
 
 def _tangent_terms(approx, surface, normal, torus, spacing, k, fallback=0.0, tol=0.0):
@@ -242,6 +247,22 @@ class SearchResult:
     colliding: np.ndarray  # every colliding bracket end found (P, k)
 
 
+def thin(points: np.ndarray, spacing: float, periodic, box, order: np.ndarray | None = None) -> np.ndarray:
+    """Indices of a subset of ``points`` with no two closer than ``spacing`` and every point within
+    ``spacing`` of the subset (greedy, in ``order``, default as given)."""
+    torus = _Torus(periodic, box)
+    raw = np.asarray(points, dtype=np.float64)
+    pts, tree = torus.coords(raw), torus.tree(raw)
+    taken = np.zeros(len(pts), dtype=bool)
+    covered = np.zeros(len(pts), dtype=bool)
+    for i in range(len(pts)) if order is None else order:
+        if covered[i]:
+            continue
+        taken[i] = True
+        covered[tree.query_ball_point(pts[i], spacing)] = True
+    return np.flatnonzero(taken)
+
+
 def search_surface_max(
     approx: Approximator,
     seeds: np.ndarray,
@@ -252,13 +273,19 @@ def search_surface_max(
     iterations: int = 40,
     tolerance: float = 1e-4,
     seed: int = 0,
+    on_surface: bool = True,
+    seed_normals=None,
 ) -> SearchResult:
     """Local maximisation of the fitted f over the collision surface S, with the exact oracle.
 
     From every seed (a surface sample) a pattern search: ``children`` random steps of length
     ``radius`` in the plane normal to ∇f, each projected back onto S by bisection along ∇f to
     ``tolerance`` (the colliding end is kept and f evaluated there); a seed moves to its best child
-    when that is higher, else its radius halves; it stops below ``tolerance``. Batched over seeds.
+    when that is higher, else its radius halves; it stops below ``tolerance``, or once
+    f + 2 × radius × G cannot reach the best value found, G = 1.5 × the largest tangential gradient
+    over the seeds (normals ``seed_normals``, default ∇f) — full gradient off the surface. Batched.
+    ``on_surface=False``: the same search inside the collision region (steps in every direction,
+    kept when the oracle says colliding; no bisection) — for plateaus of f.
     """
     fm = approx._require_fitted()
     k = fm.n_dims
@@ -269,30 +296,44 @@ def search_surface_max(
     fp = approx.predict_raw(p)
     calls = 0
     found = [np.zeros((0, k))]
+    # prune a seed once it cannot beat the best value: f changes by at most ~‖∇f‖ per unit length,
+    # and a search explores about twice its radius
+    g = approx.gradient(p) if len(p) else np.zeros((0, k))
+    if on_surface and k > 1 and len(p):
+        # along S only the tangential part of ∇f acts; normals from ∇f itself at the seeds
+        n = g / np.maximum(np.linalg.norm(g, axis=-1, keepdims=True), 1e-300)
+        ns = np.asarray(seed_normals, dtype=np.float64) if seed_normals is not None else n
+        g = g - np.sum(g * ns, axis=-1, keepdims=True) * ns
+        g_max = 1.5 * float(np.max(np.linalg.norm(g, axis=-1)))
+    else:
+        g_max = float(np.max(np.linalg.norm(g, axis=-1))) if len(p) else 0.0
     for _ in range(iterations):
-        active = np.flatnonzero(rho >= tolerance)
+        active = np.flatnonzero((rho >= tolerance) & (fp + 2.0 * rho * g_max >= fp.max()))
         if active.size == 0:
             break
         parent = np.repeat(active, children)
         step = rng.standard_normal((len(parent), k))
-        if k > 1:
+        if k > 1 and on_surface:
             g = approx.gradient(p[parent])
             n = g / np.maximum(np.linalg.norm(g, axis=-1, keepdims=True), 1e-300)
             step -= np.sum(step * n, axis=-1, keepdims=True) * n
         step /= np.maximum(np.linalg.norm(step, axis=-1, keepdims=True), 1e-300)
         centre = p[parent] + rho[parent, None] * step
-        g = approx.gradient(centre)
-        n = g / np.maximum(np.linalg.norm(g, axis=-1, keepdims=True), 1e-300)
-        h = np.maximum(rho[parent], 10 * tolerance)[:, None]
-        a, b = centre + h * n, centre - h * n  # ∇f points to free space: a should be free, b colliding
+        improved = np.zeros(len(p), dtype=bool)
+        if on_surface:
+            g = approx.gradient(centre)
+            n = g / np.maximum(np.linalg.norm(g, axis=-1, keepdims=True), 1e-300)
+            h = np.maximum(rho[parent], 10 * tolerance)[:, None]
+            a, b = centre + h * n, centre - h * n  # ∇f points to free space: a should be free, b colliding
+        else:
+            a = b = centre
         keep = np.ones(len(parent), dtype=bool)
         if (~torus.per).any():
             lo, hi = torus.lo, torus.lo + torus.width
             for x in (a, b):
                 keep &= np.all((x >= lo) | torus.per, axis=1) & np.all((x <= hi) | torus.per, axis=1)
         idx = np.flatnonzero(keep)
-        improved = np.zeros(len(p), dtype=bool)
-        if idx.size:
+        if idx.size and on_surface:
             ca = np.asarray(oracle(torus.wrap(a[idx])), dtype=bool)
             cb = np.asarray(oracle(torus.wrap(b[idx])), dtype=bool)
             calls += 2 * idx.size
@@ -302,17 +343,22 @@ def search_surface_max(
             coll = np.where(ca[cross, None], a[idx], b[idx])
             free, coll, c = _bisect(oracle, free, coll, tolerance, torus)
             calls += c
-            if idx.size:
-                coll = torus.wrap(coll)
-                found.append(coll)
-                fc = approx.predict_raw(coll)
-                order = np.lexsort((-fc, parent[idx]))  # best child first within each parent
-                par, first = np.unique(parent[idx][order], return_index=True)
-                best = order[first]
-                better = fc[best] > fp[par]
-                p[par[better]] = coll[best[better]]
-                fp[par[better]] = fc[best[better]]
-                improved[par[better]] = True
+        elif idx.size:
+            inside = np.asarray(oracle(torus.wrap(centre[idx])), dtype=bool)
+            calls += idx.size
+            idx = idx[inside]
+            coll = centre[idx]
+        if idx.size:
+            coll = torus.wrap(coll)
+            found.append(coll)
+            fc = approx.predict_raw(coll)
+            order = np.lexsort((-fc, parent[idx]))  # best child first within each parent
+            par, first = np.unique(parent[idx][order], return_index=True)
+            best = order[first]
+            better = fc[best] > fp[par]
+            p[par[better]] = coll[best[better]]
+            fp[par[better]] = fc[best[better]]
+            improved[par[better]] = True
         shrink = np.zeros(len(p), dtype=bool)
         shrink[active] = True
         shrink &= ~improved
@@ -340,7 +386,8 @@ def calibrate_offset(
     surface_tolerance: float = 0.0,
     oracle=None,
     search_seeds: int = 32,
-    max_search_radius: float = 0.05,
+    max_search_seeds: int = 128,
+    max_search_radius: float = 0.1,
     tolerance: float = 1e-4,
     seed: int = 0,
     apply: bool = True,
@@ -358,10 +405,11 @@ def calibrate_offset(
     surface_tolerance: the bisection tolerance the surface samples were found with (rad): S is
         within tolerance/2 of each, which the tangent margin charges.
     oracle: exact collision check ``q (N, k) → bool (N,)``. With it, the margin is replaced by a
-        *search*: :func:`search_surface_max` from the ``search_seeds`` samples with the highest
-        bound and the ``search_seeds`` highest values (radius = their gap, at most
-        ``max_search_radius``), bisection to ``tolerance``; the offset is the highest value found
-        + 2 ‖∇f‖ tolerance (never below the plain shift, nor the interior term).
+        *search*: :func:`search_surface_max` from every sample whose first-order bound exceeds the
+        plain shift (at most ``max_search_seeds``, loosest first) and the ``search_seeds`` highest
+        samples (radius = their gap, at most ``max_search_radius``), bisection to ``tolerance``; the offset is the highest value found
+        + 2 ‖∇f‖ tolerance (never below the plain shift, nor the interior term). Seeds also
+        cover S at ``max_search_radius`` spacing.
     """
     fm = approx._require_fitted()
     k = fm.n_dims
@@ -412,30 +460,47 @@ def calibrate_offset(
         fallback = float(np.median(local_spacing(q, fm.periodic, fm.box))) if len(q) > 2 * k else 0.0
         raw_s, tangent, r_s, grad_s = _tangent_terms(approx, s, normal, torus, spacing, k, fallback, tol_s)
         tangent_max = float(tangent.max())
+        inner = approx.predict_raw(q) if len(q) else np.full(1, -np.inf)
+        flat = np.zeros(0, dtype=np.int64)
+        r_q = np.zeros(len(q))
+        if margin == "tangent" and d_collide is not None and len(q) > 1:
+            r_q = np.full(len(q), float(spacing)) if spacing is not None else local_spacing(q, fm.periodic, fm.box)
+            deep = np.flatnonzero(np.abs(d_collide) > r_q)
+            flat = deep[np.linalg.norm(approx.gradient(q[deep]), axis=-1) < 0.5]
         if margin == "tangent":
             r = r_s
-            inner = approx.predict_raw(q) if len(q) else np.full(1, -np.inf)
-            if d_collide is not None and len(q) > 1:
-                r_q = np.full(len(q), float(spacing)) if spacing is not None else local_spacing(q, fm.periodic, fm.box)
-                deep = np.flatnonzero(np.abs(d_collide) > r_q)
-                flat = deep[np.linalg.norm(approx.gradient(q[deep]), axis=-1) < 0.5]
-                inner[flat] += safety * 0.5 * r_q[flat]
+            charged = inner.copy()
+            charged[flat] += safety * 0.5 * r_q[flat]
             bound = _surface_bound(raw_s, tangent, r_s, grad_s, tol_s, safety)
-            offset = float(max(inner.max(), bound.max()))
+            offset = float(max(charged.max(), bound.max()))
         if oracle is not None and search_seeds > 0 and margin != "none":
-            # seeds: the samples with the highest bound (where a higher value may hide) and the
-            # highest value; each searches its neighbourhood of S for a higher f with the oracle
+            # seeds: every sample whose first-order bound exceeds the plain shift (a higher value
+            # may hide there), the highest samples, and a covering of S
             bound_s = _surface_bound(raw_s, tangent, r_s, grad_s, tol_s, 1.0)
-            pick = np.unique(np.concatenate([np.argsort(bound_s)[::-1][:search_seeds],
-                                             np.argsort(raw_s)[::-1][:search_seeds]]))
+            loose = np.flatnonzero(bound_s > base)
+            loose = loose[np.argsort(bound_s[loose])[::-1][:max_search_seeds]]
+            pick = np.unique(np.concatenate([loose, np.argsort(raw_s)[::-1][:search_seeds]]))
             radius = np.clip(r_s[pick], 4 * tolerance, max_search_radius)
-            found = search_surface_max(approx, s[pick], radius, oracle, tolerance=tolerance, seed=seed)
+            # features of f narrower than the sampling gaps leave no first-order trace in the samples
+            cover = thin(s, max_search_radius, fm.periodic, fm.box, order=np.argsort(raw_s)[::-1])
+            cover = np.setdiff1d(cover, pick)
+            pick = np.concatenate([pick, cover])
+            radius = np.concatenate([radius, np.full(len(cover), max_search_radius)])
+            found = search_surface_max(approx, s[pick], radius, oracle, tolerance=tolerance, seed=seed,
+                                       seed_normals=normal[pick])
             calls = found.oracle_calls
             n_points += len(found.colliding)
             # the colliding end is within `tolerance` of S; a point of S next to it may be higher by
             # ‖∇f‖ · tolerance — charged twice
-            searched = max(found.value, base) + 2.0 * found.gradient_norm * tolerance
-            offset = float(max(searched, inner.max() if margin == "tangent" else base))
+            offset = max(found.value, base) + 2.0 * found.gradient_norm * tolerance
+            # plateaus inside the collision region: search there too where the charge could matter
+            hot = flat[inner[flat] + 0.5 * r_q[flat] > offset]
+            if hot.size:
+                deep_found = search_surface_max(approx, q[hot], r_q[hot], oracle, tolerance=tolerance,
+                                                seed=seed + 1, on_surface=False)
+                calls += deep_found.oracle_calls
+                offset = max(offset, deep_found.value + deep_found.gradient_norm * tolerance)
+            offset = float(max(offset, inner.max()))
             margin = margin + "+search"
     if apply:
         approx.offset = offset

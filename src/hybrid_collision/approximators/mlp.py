@@ -21,6 +21,7 @@ from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
+from hybrid_collision.approximators.training import surface_weights
 from hybrid_collision.errors import InputError, ModelFileError
 
 SELECTIONS = ("conservative", "rmse")
@@ -72,9 +73,13 @@ class MLPApproximator(Approximator):
     tol: L-BFGS gradient tolerance (``MLPRegressor.tol``).
     seed: ``random_state`` of the weight initialisation; restart r uses ``seed + r``.
     standardize: fit the standardised target (its mean/std folded back into the output layer).
-    clip: ``(low, high)`` saturation of the target (either may be None): the fit approximates
-        ``clip(d, low, high)``, putting the network's capacity near the surface. The prediction is
-        then only faithful inside (low, high).
+    clip: ``(low, high)`` saturation of the target (either may be None, or ``None`` for none): the
+        fit approximates ``clip(d, low, high)``, putting the network's capacity near the surface.
+        The prediction is then only faithful inside (low, high). Default (−0.3, 0.5) rad: a safety
+        controller with d0 = 0.2 rad sees the true dS.
+    surface_weight: without an explicit ``sample_weight``, weight the samples by
+        ``1 / (surface_weight + |d|)`` (:func:`~hybrid_collision.approximators.training.surface_weights`);
+        None = uniform weights (the paper's plain squared error).
     n_restarts: independent initialisations; the best by ``selection`` on the selection set is kept.
     selection: ``"conservative"`` (lost-range proxy: offset from the d ≤ 0 samples, fraction of
         d > 0 samples then predicted in collision) or ``"rmse"``.
@@ -84,11 +89,15 @@ class MLPApproximator(Approximator):
         takes the conservative threshold τ = max prediction over the d ≤ 0 samples, multiplies
         by ``refine_factor`` the weight of every sample on the wrong side of τ ± ``refine_margin``
         (colliding with prediction > τ − margin, free with prediction < τ + margin) and continues
-        L-BFGS for ``refine_iter`` iterations from the current weights. It spends capacity where
+        L-BFGS for ``refine_iter`` iterations (default max_iter / 3) from the current weights. It spends capacity where
         the lost range is decided — the max error on the colliding side and the free points that
-        the shift would swallow — instead of on the RMSE. ``refine_mode="additive"`` grows a
-        weight by (factor − 1) × (its initial weight) per round it is on the wrong side, instead
-        of multiplying it (gentler on the distance field).
+        the shift would swallow — instead of on the RMSE. ``refine_mode="additive"`` (default)
+        grows a weight by (factor − 1) × (its initial weight) per round it is on the wrong side;
+        ``"multiplicative"`` multiplies it by the factor (more aggressive, distorts dS more).
+
+    The defaults are the recipe measured best for the lost range of motion (benchmarks/
+    approximator_probe.py); ``clip=None, surface_weight=None, refine_rounds=0`` is the paper's
+    plain squared-error fit.
     chunk: L-BFGS iterations per warm-started ``MLPRegressor.fit`` call.
     progress: show a tqdm bar on stderr.
     """
@@ -102,19 +111,20 @@ class MLPApproximator(Approximator):
         periodic=None,
         box=None,
         alpha: float = 0.0,
-        max_iter: int = 2000,
+        max_iter: int = 3000,
         tol: float = 1e-9,
         seed: int = 0,
         standardize: bool = True,
-        clip=None,
+        clip=(-0.3, 0.5),
+        surface_weight: float | None = 0.05,
         n_restarts: int = 1,
         selection: str = "conservative",
         validation_fraction: float = 0.0,
-        refine_rounds: int = 0,
+        refine_rounds: int = 20,
         refine_margin: float = 0.01,
-        refine_factor: float = 2.0,
-        refine_iter: int = 1000,
-        refine_mode: str = "multiplicative",
+        refine_factor: float = 3.0,
+        refine_iter: int | None = None,
+        refine_mode: str = "additive",
         chunk: int = 500,
         progress: bool = False,
     ):
@@ -125,14 +135,18 @@ class MLPApproximator(Approximator):
         self.tol = float(tol)
         self.seed = int(seed)
         self.standardize = bool(standardize)
-        self.clip = None if clip is None else clip_pair(clip)
+        no_clip = clip is None or clip is False or (isinstance(clip, (list, tuple)) and len(clip) == 0)
+        self.clip = None if no_clip else clip_pair(clip)  # [] / false: none (TOML has no null)
         self.n_restarts = int(n_restarts)
         self.selection = str(selection)
         self.validation_fraction = float(validation_fraction)
         self.refine_rounds = int(refine_rounds)
         self.refine_margin = float(refine_margin)
         self.refine_factor = float(refine_factor)
-        self.refine_iter = int(refine_iter)
+        self.refine_iter = None if refine_iter is None else int(refine_iter)
+        self.surface_weight = None if surface_weight in (None, 0, False) else float(surface_weight)
+        if self.surface_weight is not None and not self.surface_weight > 0:
+            raise InputError(f"surface_weight must be a positive scale (rad) or None, got {surface_weight!r}")
         self.refine_mode = str(refine_mode)
         if self.refine_mode not in ("multiplicative", "additive"):
             raise InputError(f"refine_mode must be 'multiplicative' or 'additive', got {refine_mode!r}")
@@ -140,7 +154,7 @@ class MLPApproximator(Approximator):
         self.progress = bool(progress)
         if self.alpha < 0 or self.max_iter < 1 or self.tol <= 0 or self.n_restarts < 1 or self.chunk < 1:
             raise InputError("need alpha ≥ 0, max_iter ≥ 1, tol > 0, n_restarts ≥ 1, chunk ≥ 1")
-        if self.refine_rounds < 0 or self.refine_margin < 0 or self.refine_factor < 1 or self.refine_iter < 1:
+        if self.refine_rounds < 0 or self.refine_margin < 0 or self.refine_factor < 1 or self._refine_iter < 1:
             raise InputError("need refine_rounds ≥ 0, refine_margin ≥ 0, refine_factor ≥ 1, refine_iter ≥ 1")
         if self.selection not in SELECTIONS:
             raise InputError(f"selection must be one of {SELECTIONS}, got {selection!r}")
@@ -150,6 +164,10 @@ class MLPApproximator(Approximator):
         self.biases_: list[np.ndarray] = []
         self.n_iter_: int = 0
         self.restart_scores_: list[float] = []
+
+    @property
+    def _refine_iter(self) -> int:
+        return max(1, self.max_iter // 3) if self.refine_iter is None else self.refine_iter
 
     @classmethod
     def from_architecture(cls, arch: str, **kwargs) -> "MLPApproximator":
@@ -167,6 +185,8 @@ class MLPApproximator(Approximator):
     def fit(self, q, d, sample_weight=None) -> "MLPApproximator":
         """Fit on configurations ``q`` (N, k) and signed distances ``d`` (N,)."""
         q, d, sample_weight = self._check_fit_data(q, d, sample_weight)
+        if sample_weight is None and self.surface_weight is not None:
+            sample_weight = surface_weights(d, self.surface_weight)
         fm = self._setup_features(q.shape[1])
         n_in = getattr(self, "_arch_inputs", None)
         if n_in is not None and n_in != fm.n_features:
@@ -194,7 +214,7 @@ class MLPApproximator(Approximator):
         best = None
         self.restart_scores_ = []
         bar = tqdm(
-            total=(self.max_iter + self.refine_rounds * self.refine_iter) * self.n_restarts,
+            total=(self.max_iter + self.refine_rounds * self._refine_iter) * self.n_restarts,
             desc=f"MLP {self._arch_string(fm.n_features)}",
             disable=not self.progress,
             file=sys.stderr,
@@ -249,7 +269,7 @@ class MLPApproximator(Approximator):
                     hits += wrong
                     w = w0 * (1.0 + (self.refine_factor - 1.0) * hits)
                 w /= w.mean()
-                done += self._lbfgs(reg, x, y, w, self.refine_iter, bar)
+                done += self._lbfgs(reg, x, y, w, self._refine_iter, bar)
         return reg, done
 
     def _lbfgs(self, reg: MLPRegressor, x, y, sample_weight, n_iter: int, bar) -> int:
