@@ -25,12 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hybrid_collision.approximators import MLPApproximator, calibrate_offset, surface_weights
+from hybrid_collision.approximators import MLPApproximator, calibrate_offset
 from hybrid_collision.approximators import synthetic as syn
 
 MARGINS = ("none", "tangent", "search")
 
 RECIPES = {
+    "default": {"library_defaults": True},  # MLPApproximator's defaults (= add-clip5)
+    "default-restarts": {"library_defaults": True, "n_restarts": 4},
     "plain": {},
     "w": {"weights": 0.05},
     "w02": {"weights": 0.02},
@@ -79,7 +81,8 @@ RECIPES = {
     "clip1w-add": {"clip": (-0.1, 0.3), "weights": 0.05, "refine_rounds": 10, "refine_mode": "additive",
                    "refine_factor": 3.0},
 }
-MLP_KEYS = ("clip", "max_iter", "n_restarts", "refine_rounds", "refine_factor", "refine_margin", "refine_mode")
+MLP_KEYS = ("clip", "max_iter", "n_restarts", "refine_rounds", "refine_factor", "refine_margin", "refine_mode",
+            "refine_iter")
 
 
 @dataclass
@@ -151,9 +154,15 @@ def run(prob: Problem, hidden, name, recipe, seed) -> dict:
     if extra_q:
         q = np.vstack([q, *extra_q])
         d = np.concatenate([d, *extra_d])
-    w = surface_weights(d, recipe["weights"]) if "weights" in recipe else None
-    params = {k: v for k, v in recipe.items() if k in MLP_KEYS}
-    params.setdefault("max_iter", 3000)
+    if recipe.get("library_defaults"):
+        params = {k: v for k, v in recipe.items() if k in MLP_KEYS}
+    else:  # recipes are written relative to the paper's plain squared-error fit
+        params = {"clip": None, "surface_weight": None, "refine_rounds": 0, "max_iter": 3000,
+                  "refine_mode": "multiplicative", "refine_factor": 2.0, "refine_iter": 1000}
+        params.update({k: v for k, v in recipe.items() if k in MLP_KEYS})
+        if "weights" in recipe:
+            params["surface_weight"] = recipe["weights"]
+    w = None
     t0 = time.perf_counter()
     approx = MLPApproximator(hidden, seed=seed, **params).fit(q, d, sample_weight=w)
     seconds = time.perf_counter() - t0

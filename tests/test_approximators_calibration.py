@@ -209,3 +209,20 @@ def test_fit_dataset_pipeline(method, options):
     assert summary["method"] == method and summary["offset"] == result.approximator.offset
     # no false negative on exact surface points either
     assert count_false_negatives(result.approximator, field.boundary_points(1e-3)) == 0
+
+
+def test_thin_is_a_separated_covering():
+    from scipy.spatial.distance import cdist
+
+    from hybrid_collision.approximators.calibration import thin
+
+    pts = np.random.default_rng(4).uniform(-math.pi, math.pi, (800, 2))
+    keep = thin(pts, 0.3, (False, False), [[-math.pi, math.pi]] * 2)
+    d = cdist(pts[keep], pts[keep])
+    np.fill_diagonal(d, np.inf)
+    assert d.min() > 0.3  # separated
+    assert cdist(pts, pts[keep]).min(axis=1).max() <= 0.3  # covering
+    # periodic: points across the seam are neighbours
+    seam = np.array([[-math.pi + 0.01, 0.0], [math.pi - 0.01, 0.0]])
+    assert len(thin(seam, 0.1, (True, True), [[-math.pi, math.pi]] * 2)) == 1
+    assert len(thin(seam, 0.1, (False, False), [[-math.pi, math.pi]] * 2)) == 2

@@ -8,10 +8,13 @@ Write f for the fitted function, S for the collision surface.
 **Search (with an oracle — the recommended way).** If ``‖∇f − ∇dS‖ < 1`` in the collision region,
 f has no critical point there and its maximum over the closed collision set is reached on S. So
 the offset is the maximum of f over S, found by :func:`search_surface_max`: pattern searches on S
-(steps normal to ∇f, bisection back onto S with the exact collision check) started from every
-sample whose first-order bound below exceeds the plain shift and from the highest samples. Offset = the
-highest value found + 2‖∇f‖·tolerance (the bisection tolerance). On known-answer problems this
-lands 1e-4 rad above the true supremum, at a few 10⁴ oracle calls.
+(steps normal to ∇f, bisection back onto S with the exact collision check) started from the
+samples whose first-order bound below exceeds the plain shift, from the highest samples, and from
+a covering of S at 0.1 rad (features of f narrower than the sampling gaps leave no trace in the
+samples); plateaus inside the collision region (see the interior term) get an unconstrained search
+there. Offset = the highest value found + 2‖∇f‖·tolerance (the bisection tolerance). On
+known-answer problems this lands ≤ 2e-4 rad above the true supremum, with 2–6·10⁴ oracle calls in
+2-D (about 1.5·10⁵ coal calls, 30 s, on the Solo12 shoulder, whose surface samples are clustered).
 
 **Tangent bound (no oracle).** Between surface samples f changes along S at the rate of its
 tangential gradient ``∇f − (∇f·n) n``, so
@@ -405,11 +408,11 @@ def calibrate_offset(
     surface_tolerance: the bisection tolerance the surface samples were found with (rad): S is
         within tolerance/2 of each, which the tangent margin charges.
     oracle: exact collision check ``q (N, k) → bool (N,)``. With it, the margin is replaced by a
-        *search*: :func:`search_surface_max` from every sample whose first-order bound exceeds the
-        plain shift (at most ``max_search_seeds``, loosest first) and the ``search_seeds`` highest
-        samples (radius = their gap, at most ``max_search_radius``), bisection to ``tolerance``; the offset is the highest value found
-        + 2 ‖∇f‖ tolerance (never below the plain shift, nor the interior term). Seeds also
-        cover S at ``max_search_radius`` spacing.
+        *search* (:func:`search_surface_max`, bisection to ``tolerance``, seeded by ``seed``) from
+        every sample whose first-order bound exceeds the plain shift (at most
+        ``max_search_seeds``, loosest first), the ``search_seeds`` highest samples, and a covering
+        of S at ``max_search_radius`` spacing; the offset is the highest value found
+        + 2 ‖∇f‖ · tolerance, never below the plain shift.
     """
     fm = approx._require_fitted()
     k = fm.n_dims
