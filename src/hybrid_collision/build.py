@@ -68,7 +68,7 @@ def build_model(
     import time
 
     from hybrid_collision.config import load_config
-    from hybrid_collision.learning import recalibrate_mirrored, sample_pair, train_pair
+    from hybrid_collision.learning import pair_oracle, recalibrate_mirrored, sample_pair, train_pair
 
     if not isinstance(config, CollisionConfig):
         config = load_config(config)
@@ -86,7 +86,7 @@ def build_model(
         dataset = (datasets or {}).get(pair.name) or sample_pair(robot, pair, seed=seed, jobs=jobs, progress=progress)
         t_sample = time.perf_counter() - t
         result = train_pair(dataset, pair.approximator.method, pair.approximator.options, seed=seed,
-                            progress=bool(progress))
+                            oracle=pair_oracle(robot, pair), progress=bool(progress))
         trained[pair.name] = result.approximator
         summary = result.summary()
         summary.update(sample_seconds=t_sample, train_seconds=time.perf_counter() - t - t_sample,
@@ -102,9 +102,8 @@ def build_model(
             continue
         t = time.perf_counter()
         dataset = (datasets or {}).get(pair.name) or sample_pair(robot, pair, seed=seed, jobs=jobs, progress=progress)
-        options = pair.approximator.options
         result = recalibrate_mirrored(trained[pair.mirror_of], dataset, pair.mirror_signs,
-                                      margin=options.get("margin", "auto"), safety=options.get("safety", 2.0))
+                                      oracle=pair_oracle(robot, pair, pair.mirror_signs), seed=seed)
         trained[pair.name] = result.approximator
         info["pairs"][pair.name] = {**result.summary(), "mirror_of": pair.mirror_of,
                                     "sample_seconds": time.perf_counter() - t}

@@ -3,40 +3,14 @@ calibrated approximator (§III-C, §V-A) → metrics (DESIGN §10)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from hybrid_collision.approximators import (
-    Calibration,
-    Metrics,
-    calibrate_offset,
-    evaluate_metrics,
-    make_approximator,
-    surface_weights,
-)
+from hybrid_collision.approximators import calibrate_offset, evaluate_metrics
+from hybrid_collision.approximators.pipeline import TrainResult, fit_dataset
 from hybrid_collision.config import JointSpacePairConfig
-from hybrid_collision.errors import ConfigError
 from hybrid_collision.jointspace.dataset import JointSpaceDataset, sample_dataset
+from hybrid_collision.jointspace.oracle import CollisionOracle
 from hybrid_collision.jointspace.pair import JointSpacePair
-
-#: Options of the ``approximator`` table used by the pipeline itself (the rest go to the method).
-PIPELINE_OPTIONS = {"weighting", "weight_scale", "weight_power", "margin", "safety"}
-
-
-@dataclass
-class TrainedPair:
-    """A fitted and calibrated approximator with its calibration and held-out metrics."""
-
-    approximator: object
-    calibration: Calibration
-    metrics: Metrics | None
-
-    def summary(self) -> dict:
-        out = {"calibration": self.calibration.to_dict()}
-        if self.metrics is not None:
-            out["metrics"] = self.metrics.to_dict()
-        return out
 
 
 def pair_from_config(robot, cfg: JointSpacePairConfig) -> JointSpacePair:
@@ -66,60 +40,46 @@ def sample_pair(robot, cfg: JointSpacePairConfig, *, seed: int = 0, jobs: int = 
     )
 
 
-def _calibrate_and_score(approx, dataset: JointSpaceDataset, signs: np.ndarray, margin, safety, timing) -> TrainedPair:
-    """Conservative offset from the dataset's colliding points (mapped by ``signs`` into the
-    approximator's coordinates) and metrics on its grid."""
-    colliding = np.vstack([dataset.q[dataset.in_collision & ~dataset.is_surface], dataset.surface_inside])
-    calibration = calibrate_offset(
-        approx, colliding * signs, surface=dataset.surface * signs, surface_normal=dataset.surface_normal * signs,
-        margin=margin, safety=safety,
-    )
-    metrics = None
-    if dataset.grid is not None:
-        grid = dataset.grid
-        q_grid = grid.q * signs
-        metrics = evaluate_metrics(
-            approx, q_grid, grid.d.reshape(-1), grid.in_collision.reshape(-1),
-            q_grid, grid.in_collision.reshape(-1), timing=timing,
-        )
-    return TrainedPair(approx, calibration, metrics)
-
-
-def recalibrate_mirrored(source_approximator, dataset: JointSpaceDataset, signs, *, margin: str = "auto",
-                         safety: float = 2.0) -> TrainedPair:
-    """Reuse a trained approximator on a mirrored pair (``d(q) = f(signs · q)``) with that pair's
-    own conservative offset, computed from its own exact colliding points: the meshes of mirrored
-    legs are only nearly symmetric, so an offset cannot be carried over."""
-    from hybrid_collision.approximators import approximator_from_state
-
-    meta, arrays = source_approximator.to_state()
-    approx = approximator_from_state(meta, arrays, "mirrored approximator")
-    return _calibrate_and_score(approx, dataset, np.asarray(signs, dtype=float), margin, safety, timing=False)
+def pair_oracle(robot, cfg: JointSpacePairConfig, signs=None):
+    """Exact mesh collision check ``q (N, k) → bool (N,)`` of a config's pair, optionally in
+    mirrored coordinates (``signs · q``); used by the calibration search."""
+    oracle = CollisionOracle(pair_from_config(robot, cfg))
+    if signs is None:
+        return oracle.in_collision
+    signs = np.asarray(signs, dtype=float)
+    return lambda q: oracle.in_collision(np.asarray(q) * signs)
 
 
 def train_pair(dataset: JointSpaceDataset, method: str = "mlp", options: dict | None = None, *,
-               seed: int = 0, progress: bool = False, timing: bool = False) -> TrainedPair:
-    """Fit ``method`` on the dataset, calibrate it conservatively on its colliding points, the
-    colliding bracket ends and the surface samples, and score it on the dataset's grid."""
-    options = dict(options or {})
-    weighting = options.pop("weighting", "surface")
-    scale = options.pop("weight_scale", 0.05)
-    power = options.pop("weight_power", 1.0)
-    margin = options.pop("margin", "auto")
-    safety = options.pop("safety", 2.0)
-    if weighting not in ("surface", "none"):
-        raise ConfigError(f"approximator.weighting must be 'surface' or 'none', got {weighting!r}")
-    meta = dataset.meta
-    if method in ("mlp", "svr"):
-        options.setdefault("seed", seed)
-    if method == "mlp":
-        options.setdefault("progress", progress)
-    approx = make_approximator(method, periodic=meta["periodic"], box=meta["box"], **options)
-    if method == "fourier":
-        if dataset.grid is None:
-            raise ConfigError("the fourier approximator is fitted on the dataset's grid: sample it with a grid")
-        approx.fit(dataset.grid.q, dataset.grid.d.reshape(-1))
-    else:
-        weights = surface_weights(dataset.d, scale, power) if weighting == "surface" else None
-        approx.fit(dataset.q, dataset.d, sample_weight=weights)
-    return _calibrate_and_score(approx, dataset, np.ones(dataset.q.shape[1]), margin, safety, timing)
+               seed: int = 0, oracle=None, progress: bool = False, timing: bool = False) -> TrainResult:
+    """Fit ``method`` on the dataset, calibrate it conservatively (colliding samples, the
+    colliding bracket ends, the surface, and a search with the exact ``oracle`` if given) and
+    score it on the dataset's held-out grid."""
+    return fit_dataset(dataset, method, options, oracle=oracle, seed=seed, progress=progress, timing=timing)
+
+
+def recalibrate_mirrored(source_approximator, dataset: JointSpaceDataset, signs, *, oracle=None,
+                         seed: int = 0) -> TrainResult:
+    """Reuse a trained approximator on a mirrored pair (``d(q) = f(signs · q)``) with that pair's
+    own conservative offset, from its own exact colliding points: the meshes of mirrored legs are
+    only nearly symmetric (0.13 mm on Solo12), so an offset cannot be carried over.
+    ``oracle``: the mirrored pair's exact check in the approximator's coordinates."""
+    from hybrid_collision.approximators import approximator_from_state
+
+    signs = np.asarray(signs, dtype=float)
+    meta, arrays = source_approximator.to_state()
+    approx = approximator_from_state(meta, arrays, "mirrored approximator")
+    n_random = dataset.n_random
+    colliding = dataset.in_collision[:n_random]
+    q_coll = np.vstack([dataset.q[:n_random][colliding], dataset.surface_inside]) * signs
+    d_coll = np.concatenate([dataset.d[:n_random][colliding], np.zeros(len(dataset.surface_inside))])
+    calibration = calibrate_offset(
+        approx, q_coll, d_collide=d_coll, surface=dataset.surface * signs,
+        surface_tolerance=float(dataset.meta.get("tolerance", 0.0)), oracle=oracle, seed=seed,
+    )
+    metrics = None
+    if dataset.grid is not None:
+        q_grid = dataset.grid.q * signs
+        d_grid, c_grid = dataset.grid.d.reshape(-1), dataset.grid.in_collision.reshape(-1)
+        metrics = evaluate_metrics(approx, q_grid, d_grid, c_grid, q_grid, c_grid, timing=False)
+    return TrainResult(approx, calibration, metrics)
