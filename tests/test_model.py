@@ -16,8 +16,9 @@ from _configs import small_config
 
 @pytest.fixture(scope="module")
 def model():
-    """A small Solo12 model: capsules + FL shoulder trained, FR/HL/HR mirrored with own offsets."""
-    return build_model(small_config(mirror=True), seed=0, progress=False)
+    """A small Solo12 model: capsules + FL shoulder trained, FR/HL/HR mirrored with own offsets
+    (tangent-margin calibration only, to keep the suite fast; the shipped model is checked too)."""
+    return build_model(small_config(mirror=True), seed=0, progress=False, calibration_search=False)
 
 
 def _random_q(n, seed):

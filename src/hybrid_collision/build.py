@@ -58,10 +58,14 @@ def build_model(
     jobs: int = 1,
     progress: bool | None = None,
     datasets: dict | None = None,
+    calibration_search: bool = True,
 ) -> HybridCollisionModel:
     """Fit the capsules, sample every joint-space pair, train and calibrate its approximator,
     and assemble the model. Mirrored pairs (``mirror_of``) reuse their source's approximator.
 
+    ``calibration_search``: refine each offset by searching, with the exact mesh oracle, for
+    colliding configurations the approximator predicts free (slower, smaller lost range); without
+    it the offset rests on the sampled points and the tangent margin alone.
     ``datasets`` may hold already-sampled datasets by pair name (they are not re-sampled);
     the sampled and trained results per pair are recorded in ``model.info``.
     """
@@ -86,7 +90,8 @@ def build_model(
         dataset = (datasets or {}).get(pair.name) or sample_pair(robot, pair, seed=seed, jobs=jobs, progress=progress)
         t_sample = time.perf_counter() - t
         result = train_pair(dataset, pair.approximator.method, pair.approximator.options, seed=seed,
-                            oracle=pair_oracle(robot, pair), progress=bool(progress))
+                            oracle=pair_oracle(robot, pair) if calibration_search else None,
+                            progress=bool(progress))
         trained[pair.name] = result.approximator
         summary = result.summary()
         summary.update(sample_seconds=t_sample, train_seconds=time.perf_counter() - t - t_sample,
@@ -103,7 +108,8 @@ def build_model(
         t = time.perf_counter()
         dataset = (datasets or {}).get(pair.name) or sample_pair(robot, pair, seed=seed, jobs=jobs, progress=progress)
         result = recalibrate_mirrored(trained[pair.mirror_of], dataset, pair.mirror_signs,
-                                      oracle=pair_oracle(robot, pair, pair.mirror_signs), seed=seed)
+                                      oracle=pair_oracle(robot, pair, pair.mirror_signs) if calibration_search else None,
+                                      seed=seed)
         trained[pair.name] = result.approximator
         info["pairs"][pair.name] = {**result.summary(), "mirror_of": pair.mirror_of,
                                     "sample_seconds": time.perf_counter() - t}
