@@ -22,6 +22,8 @@ from hybrid_collision.config import CollisionConfig, load_config
 
 #: Dataset sizes of the quick demo (per joint-space pair): about a fifth of the built-in ones.
 QUICK_SIZES = {"n_random": 6000, "n_surface": 1500, "grid": 100}
+#: Training of the quick demo: fewer boundary-reweighting rounds (and no calibration search).
+QUICK_TRAINING = {"refine_rounds": 4}
 
 
 def _say(message: str) -> None:
@@ -29,10 +31,11 @@ def _say(message: str) -> None:
 
 
 def quick_config(config: CollisionConfig) -> CollisionConfig:
-    """The same pairs with smaller datasets and coarser test grids (``demo --quick``)."""
+    """The same pairs with smaller datasets, coarser test grids and shorter training (``demo --quick``)."""
     pairs = tuple(
         replace(p, n_random=min(p.n_random, QUICK_SIZES["n_random"]), n_surface=min(p.n_surface, QUICK_SIZES["n_surface"]),
-                grid=min(p.grid, QUICK_SIZES["grid"] if len(p.joints) == 2 else 40))
+                grid=min(p.grid, QUICK_SIZES["grid"] if len(p.joints) == 2 else 40),
+                approximator=replace(p.approximator, options={**QUICK_TRAINING, **p.approximator.options}))
         for p in config.joint_space_pairs
     )
     return replace(config, joint_space_pairs=pairs)
@@ -57,15 +60,15 @@ class _Step:
         return False
 
 
-def _cached_model(config: CollisionConfig, seed: int, jobs: int, cache: Path, force: bool, progress):
+def _cached_model(config: CollisionConfig, seed: int, jobs: int, cache: Path, force: bool, progress, quick: bool):
     from hybrid_collision.build import build_model
     from hybrid_collision.model import load_model
 
-    key = cache_key("model", config=config, seed=seed)
+    key = cache_key("model", config=config, seed=seed, quick=quick)
     path = cache / key / "model.npz"
     if path.exists() and not force:
         return load_model(path), True
-    model = build_model(config, seed=seed, jobs=jobs, progress=progress)
+    model = build_model(config, seed=seed, jobs=jobs, progress=progress, calibration_search=not quick)
     model.save(path)
     return model, False
 
@@ -135,7 +138,7 @@ def run_demo(robot: str | Path = "solo12", out_dir: str | Path = "out/demo", *, 
         step.done(f"{len(summary['capsules'])} capsules fitted, worst coverage margin {1e3 * worst:.3f} mm (≤ 0: all vertices inside)")
 
     with _Step("model") as step:
-        model, cached = _cached_model(config, seed, jobs, cache, force, progress)
+        model, cached = _cached_model(config, seed, jobs, cache, force, progress, quick)
         summary["model"] = {"pairs": len(model.pair_names), "capsule_pairs": len(model.capsule_pairs),
                             "learned_pairs": len(model.learned_pairs), "cached": cached,
                             "build_seconds": model.info.get("build_seconds")}
