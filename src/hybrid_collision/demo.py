@@ -105,7 +105,8 @@ def table1_rows_from_model(model) -> list[dict]:
         rows.append({
             "pair": pair.name, "dims": len(pair.joints), "method": approx.method,
             "architecture": approx.architecture, "n_params": approx.n_params,
-            "rmse": metrics.get("rmse"), "false_negatives": metrics.get("false_negatives"),
+            "rmse": metrics.get("rmse"), "rmse_near": metrics.get("rmse_near"),
+            "false_negatives": metrics.get("false_negatives"),
             "lost_range_pct": metrics.get("lost_range_pct"), "us_per_call": metrics.get("us_per_call"),
             "paper_lost_range_pct": paper.get("lost_range_pct") if paper else None,
             "mirror_of": info.get("mirror_of"),

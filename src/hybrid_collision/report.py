@@ -35,11 +35,15 @@ def write_report(summary: dict, path) -> Path:
 
     lines += ["## Learned joint-space pairs (close pairs)", "",
               "Conservative offset calibrated on the colliding samples and surface points; false negatives and lost "
-              "range of motion measured on each pair's held-out uniform grid (exact mesh labels).", ""]
+              "range of motion measured on each pair's held-out uniform grid (exact mesh labels). The networks fit a "
+              "target clipped to [−0.3, 0.5] rad (capacity goes to the surface; a controller with d0 = 0.2 rad reads "
+              "nothing beyond), so the whole-box RMSE is not comparable to the paper's; the near-surface one is.", ""]
     lines += _table(
-        ["pair", "method", "architecture", "params", "RMSE (rad)", "grid false negatives", "lost range (%)", "paper (%)"],
+        ["pair", "method", "architecture", "params", "RMSE, whole box (rad)", "RMSE, abs(dS) ≤ 0.3 rad",
+         "grid false negatives", "lost range (%)", "paper (%)"],
         [[r["pair"] + (f" (mirror of {r['mirror_of']})" if r.get("mirror_of") else ""), r["method"], r["architecture"],
-          str(r["n_params"]), _f(r["rmse"], ".4f"), str(r["false_negatives"]), _f(r["lost_range_pct"], ".2f"),
+          str(r["n_params"]), _f(r["rmse"], ".4f"), _f(r.get("rmse_near"), ".4f"), str(r["false_negatives"]),
+          _f(r["lost_range_pct"], ".2f"),
           _f(r["paper_lost_range_pct"], ".3g")] for r in s["table1"]["rows"]],
     )
 
@@ -53,12 +57,15 @@ def write_report(summary: dict, path) -> Path:
 
     lines += ["## Simulation on the stand (paper §V-B)", "",
               "PD tracking (Kp 5, Kd 0.1), dt 1 ms, actuator limit 2.7 N·m; exact mesh collision over all SRDF "
-              "pairs at every step.", ""]
+              "pairs at every step. The shoulder meshes keep ≈ 4 mm at any posture, hence the all-pairs minimum; "
+              "tracking RMSE is over the steps where the reference stays outside every activation zone.", ""]
     lines += _table(
-        ["motion", "safety", "steps", "steps in mesh collision", "min mesh distance (mm)", "max safety torque (N·m)",
-         "tracking RMSE (rad)"],
+        ["motion", "safety", "steps", "steps in mesh collision", "min mesh distance, all pairs (mm)",
+         "min mesh distance, the motion's colliding pairs (mm)", "max safety torque (N·m)", "tracking RMSE (rad)"],
         [[r["motion"], "on" if r["safety"] else "off", str(r["steps"]), str(r["collision_steps"]),
           _f(None if r["min_mesh_distance"] is None else 1e3 * r["min_mesh_distance"], ".2f"),
+          _f(None if r.get("collision_pairs_min_mesh_distance") is None
+             else 1e3 * r["collision_pairs_min_mesh_distance"], ".2f"),
           _f(r["max_safety_torque"], ".3f"), _f(r["tracking_rmse"], ".4f")] for r in s["simulate"]],
     )
     for name, fig in s.get("figures", {}).items():
