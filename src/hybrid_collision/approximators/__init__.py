@@ -11,12 +11,14 @@ from hybrid_collision.approximators.calibration import (
     calibrate_offset,
     count_false_negatives,
     local_spacing,
+    search_surface_max,
 )
 from hybrid_collision.approximators.fourier import FourierApproximator
-from hybrid_collision.approximators.io import approximator_from_state, load_approximator
+from hybrid_collision.approximators.io import approximator_from_state, load_approximator, make_approximator
 from hybrid_collision.approximators.metrics import Metrics, evaluate_metrics
 from hybrid_collision.approximators.mlp import MLPApproximator, parse_architecture
 from hybrid_collision.approximators.svr import SVRApproximator, fit_svr_n_support
+from hybrid_collision.approximators.pipeline import TrainResult, fit_dataset
 from hybrid_collision.approximators.training import surface_weights
 
 __all__ = [
@@ -28,28 +30,18 @@ __all__ = [
     "Metrics",
     "NotFittedError",
     "SVRApproximator",
+    "TrainResult",
     "approximator_from_state",
     "calibrate_offset",
     "count_false_negatives",
     "evaluate_metrics",
+    "fit_dataset",
     "fit_svr_n_support",
     "load_approximator",
     "local_spacing",
+    "make_approximator",
     "parse_architecture",
+    "search_surface_max",
     "surface_weights",
 ]
 
-
-def make_approximator(method: str, **options) -> Approximator:
-    """Build an unfitted approximator by method name (``mlp``, ``svr``, ``fourier``) and options."""
-    from hybrid_collision.errors import ConfigError
-
-    if method not in REGISTRY:
-        raise ConfigError(f"unknown approximator method {method!r}; choose one of {sorted(REGISTRY)}")
-    try:
-        return REGISTRY[method](**options)
-    except TypeError as exc:
-        raise ConfigError(f"bad option for the {method} approximator: {exc}") from None
-
-
-__all__.append("make_approximator")

@@ -19,7 +19,7 @@ import numpy as np
 
 from hybrid_collision.approximators.base import REGISTRY, Approximator
 from hybrid_collision.approximators.features import FeatureMap, check_box_periodic
-from hybrid_collision.errors import InputError, ModelFileError
+from hybrid_collision.errors import ConfigError, InputError, ModelFileError
 
 FORMAT = "hybrid-collision/approximator"
 FORMAT_VERSION = 1
@@ -136,3 +136,15 @@ def load_approximator(path, expected: type[Approximator] | None = None) -> Appro
         )
     return approximator_from_state(meta, arrays, where=repr(str(path)))
 
+
+
+def make_approximator(method: str, **options) -> Approximator:
+    """An unfitted approximator by method name (``mlp``, ``svr``, ``fourier``) and its options
+    (e.g. the ``approximator`` table of a collision config)."""
+    _ensure_registered()
+    if method not in REGISTRY:
+        raise ConfigError(f"unknown approximator method {method!r}; choose one of {sorted(REGISTRY)}")
+    try:
+        return REGISTRY[method](**options)
+    except TypeError as exc:
+        raise ConfigError(f"bad option for the {method} approximator: {exc}") from None

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hybrid_collision.approximators import REGISTRY, make_approximator
-from hybrid_collision.approximators.base import Approximator
+from hybrid_collision.approximators.base import REGISTRY, Approximator
 from hybrid_collision.approximators.calibration import Calibration, calibrate_offset
+from hybrid_collision.approximators.io import _ensure_registered, make_approximator
 from hybrid_collision.approximators.metrics import Metrics, evaluate_metrics
 from hybrid_collision.errors import ConfigError, InputError
 
@@ -63,6 +63,7 @@ def fit_dataset(
     """Fit ``method`` with ``options`` on ``dataset``, calibrate (search with ``oracle`` if given —
     the exact collision check ``q (N, k) → bool (N,)`` — else the tangent bound), and measure the
     metrics on the dataset's grid."""
+    _ensure_registered()
     if method not in REGISTRY:
         raise ConfigError(f"unknown approximator method {method!r}; choose one of {sorted(REGISTRY)}")
     options = dict(options or {})
