@@ -73,8 +73,8 @@ class MLPApproximator(Approximator):
     tol: L-BFGS gradient tolerance (``MLPRegressor.tol``).
     seed: ``random_state`` of the weight initialisation; restart r uses ``seed + r``.
     standardize: fit the standardised target (its mean/std folded back into the output layer).
-    clip: ``(low, high)`` saturation of the target (either may be None, or ``None`` for none): the
-        fit approximates ``clip(d, low, high)``, putting the network's capacity near the surface.
+    clip: ``(low, high)`` saturation of the target (either bound may be None; ``None``, ``[]`` or
+        ``False`` for no clip): the fit approximates ``clip(d, low, high)``, putting the network's capacity near the surface.
         The prediction is then only faithful inside (low, high). Default (−0.3, 0.5) rad: a safety
         controller with d0 = 0.2 rad sees the true dS.
     surface_weight: without an explicit ``sample_weight``, weight the samples by
@@ -86,20 +86,21 @@ class MLPApproximator(Approximator):
     validation_fraction: share of the samples held out (seeded) to score restarts; 0 scores on
         the training samples themselves (tiny nets hardly overfit).
     refine_rounds: rounds of *boundary reweighting* after the first fit (0 = off). Each round
-        takes the conservative threshold τ = max prediction over the d ≤ 0 samples, multiplies
-        by ``refine_factor`` the weight of every sample on the wrong side of τ ± ``refine_margin``
-        (colliding with prediction > τ − margin, free with prediction < τ + margin) and continues
-        L-BFGS for ``refine_iter`` iterations (default max_iter / 3) from the current weights. It spends capacity where
-        the lost range is decided — the max error on the colliding side and the free points that
-        the shift would swallow — instead of on the RMSE. ``refine_mode="additive"`` (default)
-        grows a weight by (factor − 1) × (its initial weight) per round it is on the wrong side;
-        ``"multiplicative"`` multiplies it by the factor (more aggressive, distorts dS more).
-
-    The defaults are the recipe measured best for the lost range of motion (benchmarks/
-    approximator_probe.py); ``clip=None, surface_weight=None, refine_rounds=0`` is the paper's
-    plain squared-error fit.
+        takes the conservative threshold τ = max prediction over the d ≤ 0 samples, marks every
+        sample on the wrong side of τ ± ``refine_margin`` (colliding with prediction > τ − margin,
+        free with prediction < τ + margin), raises its weight, and continues L-BFGS for
+        ``refine_iter`` iterations (default max_iter / 3) from the current weights. It spends
+        capacity where the lost range is decided — the max error on the colliding side and the
+        free points the shift would swallow — instead of on the RMSE.
+    refine_mode, refine_factor: ``"additive"`` (default) adds (factor − 1) × the initial weight
+        per round a sample is marked; ``"multiplicative"`` multiplies its weight by the factor
+        (more aggressive, distorts dS more).
     chunk: L-BFGS iterations per warm-started ``MLPRegressor.fit`` call.
     progress: show a tqdm bar on stderr.
+
+    The defaults are the recipe measured best for the lost range of motion
+    (benchmarks/approximator_probe.md); ``clip=None, surface_weight=None, refine_rounds=0`` is the
+    paper's plain squared-error fit.
     """
 
     method = "mlp"
