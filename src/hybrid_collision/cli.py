@@ -266,6 +266,59 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def _train_options(args) -> dict:
+    options: dict = {}
+    if args.method == "mlp":
+        if args.architecture:
+            options["architecture"] = args.architecture
+        elif args.hidden:
+            options["hidden"] = args.hidden
+        if args.max_iter is not None:
+            options["max_iter"] = args.max_iter
+    elif args.method == "svr":
+        if args.n_support is not None:
+            options["n_support"] = args.n_support
+        for key in ("C", "epsilon", "gamma"):
+            if getattr(args, key) is not None:
+                options[key] = getattr(args, key)
+    elif args.method == "fourier" and args.n_coefficients is not None:
+        options["n_coefficients"] = args.n_coefficients
+    return options
+
+
+def cmd_train(args) -> int:
+    from hybrid_collision.model import json_safe
+    from hybrid_collision.table1 import train_file
+
+    result = json_safe(train_file(args.dataset, args.method, _train_options(args), seed=args.seed,
+                                  out_path=args.output, search=not args.no_search,
+                                  progress=_progress(args) is not False))
+    if args.json:
+        _print_json(result)
+        return 0
+    print(f"wrote {args.output}: {result['method']} {result['architecture']} ({result['n_params']} parameters)")
+    print(f"  conservative offset {result['offset']:.4f}, RMSE {result.get('rmse')}, "
+          f"grid false negatives {result.get('false_negatives')}, lost range {result.get('lost_range_pct')} %")
+    return 0
+
+
+def cmd_table1(args) -> int:
+    from hybrid_collision.model import json_safe
+    from hybrid_collision.table1 import run_table1
+
+    result = json_safe(run_table1(quick=args.quick, out_dir=args.output, seed=args.seed, jobs=args.jobs,
+                                  progress=_progress(args)))
+    if args.json:
+        _print_json(result)
+        return 0
+    print(_table(result["rows"], [("pair", "pair", "s"), ("method", "method", "s"), ("architecture", "architecture", "s"),
+                                  ("n_params", "params", "d"), ("false_negatives", "FN", "d"),
+                                  ("lost_range_pct", "lost range %", ".2f"),
+                                  ("paper_lost_range_pct", "paper %", ".3g"), ("us_per_call", "µs/call", ".2f")]))
+    print(f"{result.get('seconds', 0):.0f} s; Markdown: {result.get('markdown')}")
+    return 0
+
+
 # ----------------------------------------------------------------------------------------------
 
 
@@ -337,6 +390,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out-dir", metavar="DIR", help="where to build the C (default: a temporary folder)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_bench)
+    p = sub.add_parser("train", help="fit, calibrate and score an approximator on a dataset")
+    p.add_argument("dataset", metavar="DATASET", help="a dataset file from `hybrid-collision sample`")
+    p.add_argument("--method", required=True, choices=["mlp", "svr", "fourier"])
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="approximator file to write (.npz)")
+    p.add_argument("--hidden", type=int, nargs="+", metavar="N", help="mlp: hidden layer widths, e.g. 48 18")
+    p.add_argument("--architecture", metavar="ARCH", help="mlp: the paper's notation, e.g. [4,8,1]")
+    p.add_argument("--max-iter", type=int, help="mlp: L-BFGS iterations")
+    p.add_argument("--n-support", type=int, help="svr: target number of support vectors (e.g. 313, 47)")
+    p.add_argument("--C", type=float, help="svr: regularisation")
+    p.add_argument("--epsilon", type=float, help="svr: tube width")
+    p.add_argument("--gamma", type=float, help="svr: RBF width")
+    p.add_argument("--n-coefficients", type=int, help="fourier: kept coefficients (e.g. 112, 47, 26)")
+    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--no-search", action="store_true", help="calibrate without the exact-oracle search (faster)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("table1", help="the paper's Table I, reproduced (Solo12 2-D/3-D shoulders, Talos)")
+    p.add_argument("--quick", action="store_true", help="smaller datasets (≤ 5 minutes)")
+    p.add_argument("-o", "--output", default="out/table1", metavar="DIR", help="output folder (default out/table1)")
+    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_table1)
+
     p = sub.add_parser("demo", help="the main job: build, codegen, simulate, benchmark, report")
     p.add_argument("robot", nargs="?", default="solo12", metavar="ROBOT",
                    help="built-in config name or TOML path (default solo12)")
