@@ -5,22 +5,16 @@
 
 from __future__ import annotations
 
-import platform
-import timeit
-
 import numpy as np
 
 from hybrid_collision.capsules import capsule_distance, closest_parameters, segment_closest_points
-
-
-def _median_seconds(fn, number: int, repeat: int = 7) -> float:
-    fn()  # warm-up
-    return float(np.median(timeit.repeat(fn, number=number, repeat=repeat))) / number
+from hybrid_collision.codegen.bench import median_seconds
+from hybrid_collision.codegen.timing import machine_name
 
 
 def main(seed: int = 0) -> None:
     rng = np.random.default_rng(seed)
-    print(f"machine: {platform.processor() or platform.machine()}, numpy {np.__version__}")
+    print(f"machine: {machine_name()}, numpy {np.__version__}")
     for batch in (1, 10_000):
         a0, a1, b0, b1 = (rng.uniform(-0.2, 0.2, (batch, 3)) for _ in range(4))
         ra = rng.uniform(0, 0.05, batch)
@@ -32,7 +26,7 @@ def main(seed: int = 0) -> None:
             "capsule_distance": lambda: capsule_distance(a0, a1, ra, b0, b1, rb),
         }
         for name, fn in rows.items():
-            sec = _median_seconds(fn, number)
+            sec = median_seconds(fn, number=number)
             print(f"batch {batch:>6}  {name:<40} {sec * 1e6:10.1f} µs/call  {sec / batch * 1e9:10.1f} ns/pair")
 
 

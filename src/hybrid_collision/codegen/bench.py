@@ -19,7 +19,8 @@ from hybrid_collision.codegen.timing import count_instructions, machine_name, ti
 from hybrid_collision.errors import HybridCollisionError
 
 
-def _median_seconds(fn, repeat: int, number: int) -> float:
+def median_seconds(fn, repeat: int = 7, number: int = 1) -> float:
+    """Median over ``repeat`` runs of the per-call time of ``number`` calls of ``fn`` (s), after one warm-up call."""
     fn()
     runs = []
     for _ in range(repeat):
@@ -120,9 +121,9 @@ def bench_model(
         "precision": precision,
     }
     # Python reference
-    result["python_us"] = _median_seconds(lambda: model.evaluate(q_one), repeats, python_number) * 1e6
+    result["python_us"] = median_seconds(lambda: model.evaluate(q_one), repeats, python_number) * 1e6
     batch = q_batch[:python_batch]
-    result["python_batch_us"] = _median_seconds(lambda: model.evaluate(batch), max(3, repeats // 2), 1) / len(batch) * 1e6
+    result["python_batch_us"] = median_seconds(lambda: model.evaluate(batch), max(3, repeats // 2), 1) / len(batch) * 1e6
     # generated C
     with tempfile.TemporaryDirectory(prefix="hc_bench_") as tmp:
         folder = Path(out_dir) if out_dir is not None else Path(tmp)
@@ -151,7 +152,7 @@ def bench_model(
             c_lines=sum(1 for _ in code.c_path.open(encoding="ascii")),
             compile_command=" ".join(info["compile_command"]),
         )
-        result["ctypes_us"] = _median_seconds(lambda: lib.evaluate(q_one), repeats, python_number) * 1e6
+        result["ctypes_us"] = median_seconds(lambda: lib.evaluate(q_one), repeats, python_number) * 1e6
         if instructions:
             try:
                 result["instructions"] = {
