@@ -525,6 +525,11 @@ def table1_markdown(result: dict) -> str:
             f"| {_fmt(r['paper_us_per_call'], 1)} | {_fmt(r.get('us_per_call'), 1)} | {_fmt(r['offset'], 4)} "
             f"| {r['calibration']} | {_fmt(r['seconds'], 1)} |"
         )
+    unsafe = [r for r in rows if r["false_negatives"]]
+    if unsafe:
+        lines += ["", "**Not conservative on the held-out grid** (false negatives > 0):", ""]
+        lines += [f"* {r['pair_key']} {r['method']} {r['architecture']}: {r['false_negatives']} colliding grid nodes "
+                  f"predicted free" for r in unsafe]
     lines += ["", "## Datasets (one per pair, shared by its rows)", "",
               "| pair | joints | random | surface | grid | colliding (grid) | sampling s | oracle calls |",
               "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: |"]
