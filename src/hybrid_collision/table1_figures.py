@@ -13,25 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from hybrid_collision.errors import InputError
+from hybrid_collision.jointspace.figures import _extent, _pyplot  # one Agg setup, one image extent
 
 _MAX_SCATTER = 20_000
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _extent(axes) -> list[float]:
-    out = []
-    for ax in axes[:2]:
-        step = ax[1] - ax[0] if len(ax) > 1 else 1.0
-        out += [ax[0] - step / 2, ax[-1] + step / 2]
-    return out
 
 
 def _plane(grid, slice_value: float):

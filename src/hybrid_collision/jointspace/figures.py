@@ -33,7 +33,7 @@ def _pyplot():
 def _extent(axes) -> list[float]:
     out = []
     for ax in axes[:2]:
-        step = ax[1] - ax[0]
+        step = ax[1] - ax[0] if len(ax) > 1 else 1.0
         out += [ax[0] - step / 2, ax[-1] + step / 2]
     return out
 
