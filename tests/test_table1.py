@@ -56,10 +56,9 @@ def test_solo12_rows_are_conservative_on_the_grid(table):
             assert r["false_negatives"] == 0, (r["pair_key"], r["architecture"])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Talos: at the arm_left_2 lower limit (0 rad) the arm touches the torso in a sliver ~5 mrad thin; "
-    "uniform sampling misses it, so the grid nodes on that face are false negatives (sampling issue)"))
 def test_talos_row_is_conservative_on_the_grid(table):
+    """At the arm_left_2 lower limit (0 rad, a face of the box) the arm touches the torso in a
+    sliver ~5 mrad thin that uniform sampling misses; the face sampling must find it."""
     _, result = table
     (row,) = [r for r in result["rows"] if r["pair_key"] == "talos"]
     assert row["false_negatives"] == 0

@@ -1,9 +1,12 @@
 """Joint-space datasets: labelled configurations, the sampled surface, a test grid; one .npz file.
 
-Rows of ``q``: first ``n_random`` uniform random configurations, then the ``n_surface``
-surface points (d = 0 there, eq. 4; their ``jacobian`` is the surface normal towards free
-space, their ``in_collision`` the oracle's label of the point itself). Labels: ``d`` = dS
-(eq. 6, rad), ``jacobian`` = JS (eq. 7), ``witness`` = qw. File layout: DESIGN §6.
+Rows of ``q``: first ``n_random`` labelled configurations — uniform random ones, then, when the
+box has bounded sides, ``meta["sampling"]["face_rows"]`` of them drawn on (or within the
+tolerance of) its faces (:func:`~hybrid_collision.jointspace.sampling.sample_faces`) — then
+the ``n_surface`` surface points (d = 0 there, eq. 4; their ``jacobian`` is the surface normal
+towards free space, their ``in_collision`` the oracle's label of the point itself), the face
+brackets' first. Labels: ``d`` = dS (eq. 6, rad), ``jacobian`` = JS (eq. 7), ``witness`` = qw.
+File layout: DESIGN §6.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from hybrid_collision.jointspace.box import JointBox
 from hybrid_collision.jointspace.grid import JointSpaceGrid, grid_axes, grid_points, surface_coverage
 from hybrid_collision.jointspace.oracle import CHUNK_SIZE, CollisionOracle
 from hybrid_collision.jointspace.pair import JointSpacePair
-from hybrid_collision.jointspace.sampling import sample_surface
+from hybrid_collision.jointspace.sampling import face_budget, sample_faces, sample_surface
 from hybrid_collision.jointspace.signed_distance import SurfaceDistance, surface_normals
 
 FORMAT = "hybrid-collision/jointspace-dataset"
@@ -139,15 +142,25 @@ def sample_dataset(
     bar = _progress_bar(progress, f"sampling {pair.name}")
     oracle.progress = bar
     try:
+        n_face, n_face_surface = face_budget(box, n_random, n_surface)
         t = time.perf_counter()
         bar.set_postfix_str("random")
-        q_rand = pair.uniform(n_random, rng)
-        c_rand = oracle.in_collision(q_rand)
+        q_uni = pair.uniform(n_random - n_face, rng)
+        c_uni = oracle.in_collision(q_uni)
         timings["label_random"] = time.perf_counter() - t
 
         t = time.perf_counter()
+        bar.set_postfix_str("faces")
+        faces = sample_faces(oracle, n_face, n_face_surface, rng, tolerance)
+        q_rand = np.concatenate([q_uni, faces.q])
+        c_rand = np.concatenate([c_uni, faces.in_collision])
+        if n_face:
+            timings["faces"] = time.perf_counter() - t
+
+        t = time.perf_counter()
         bar.set_postfix_str("surface")
-        found = sample_surface(oracle, q_rand, c_rand, n_surface, rng, tolerance)
+        spacing = (box.volume / len(q_uni)) ** (1.0 / box.k)
+        found = sample_surface(oracle, q_rand, c_rand, n_surface, rng, tolerance, seeds=faces.found, spacing=spacing)
         c_surf = oracle.in_collision(found.surface)
         normals = surface_normals(found.surface, box, found.inside, found.outside)
         timings["surface"] = time.perf_counter() - t
@@ -175,8 +188,8 @@ def sample_dataset(
         "n_surface": m,
         "tolerance": float(tolerance),
         "oracle_calls": int(oracle.calls),
-        "sampling": {k: (float(v) if isinstance(v, float) else int(v)) for k, v in found.stages.items()},
-        "fraction_in_collision": float(c_rand.mean()),
+        "sampling": {k: (float(v) if isinstance(v, float) else int(v)) for k, v in {**faces.stages, **found.stages}.items()},
+        "fraction_in_collision": float(c_uni.mean()),
     }
     if grid_data is not None:
         meta["grid_shape"] = list(grid_data.shape)
