@@ -41,13 +41,13 @@ and against exact surface points of known-answer problems.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from hybrid_collision.approximators.base import Approximator
-from hybrid_collision.errors import InputError
+from hybrid_collision.errors import ConfigError, InputError
 from hybrid_collision.validation import as_finite_array
 
 MARGINS = ("auto", "tangent", "isotropic", "none")
@@ -392,6 +392,8 @@ def calibrate_offset(
     max_search_seeds: int = 128,
     max_search_radius: float = 0.1,
     tolerance: float = 1e-4,
+    search_children: int = 4,
+    search_iterations: int = 40,
     seed: int = 0,
     apply: bool = True,
 ) -> Calibration:
@@ -412,7 +414,9 @@ def calibrate_offset(
         every sample whose first-order bound exceeds the plain shift (at most
         ``max_search_seeds``, loosest first), the ``search_seeds`` highest samples, and a covering
         of S at ``max_search_radius`` spacing; the offset is the highest value found
-        + 2 ‖∇f‖ · tolerance, never below the plain shift.
+        + 2 ‖∇f‖ · tolerance, never below the plain shift. search_children, search_iterations:
+        the search's budget (``children``, ``iterations`` of :func:`search_surface_max`).
+    See :class:`CalibrationSettings` for these settings as one validated table.
     """
     fm = approx._require_fitted()
     k = fm.n_dims
@@ -490,7 +494,8 @@ def calibrate_offset(
             pick = np.concatenate([pick, cover])
             radius = np.concatenate([radius, np.full(len(cover), max_search_radius)])
             found = search_surface_max(approx, s[pick], radius, oracle, tolerance=tolerance, seed=seed,
-                                       seed_normals=normal[pick])
+                                       seed_normals=normal[pick], children=search_children,
+                                       iterations=search_iterations)
             calls = found.oracle_calls
             n_points += len(found.colliding)
             # the colliding end is within `tolerance` of S; a point of S next to it may be higher by
@@ -500,7 +505,8 @@ def calibrate_offset(
             hot = flat[inner[flat] + 0.5 * r_q[flat] > offset]
             if hot.size:
                 deep_found = search_surface_max(approx, q[hot], r_q[hot], oracle, tolerance=tolerance,
-                                                seed=seed + 1, on_surface=False)
+                                                seed=seed + 1, on_surface=False, children=search_children,
+                                                iterations=search_iterations)
                 calls += deep_found.oracle_calls
                 offset = max(offset, deep_found.value + deep_found.gradient_norm * tolerance)
             offset = float(max(offset, inner.max()))
@@ -518,6 +524,81 @@ def calibrate_offset(
         max_tangent_gradient=tangent_max,
         oracle_calls=int(calls),
     )
+
+
+@dataclass(frozen=True)
+class CalibrationSettings:
+    """The user-facing settings of :func:`calibrate_offset` (defaults = its own), plus ``search``.
+
+    The one parser of calibration options: the ``calibration`` argument of
+    :func:`~hybrid_collision.approximators.pipeline.fit_dataset` (and so ``train_pair``,
+    ``train_file``), the ``calibration = {...}`` table inside a config pair's ``approximator``, and
+    the ``--calibration-*`` flags of ``hybrid-collision train`` all go through
+    :meth:`from_dict`. ``help`` metadata is the flag's help text.
+    """
+
+    margin: str = field(default="auto", metadata={"help": "margin without an oracle: " + ", ".join(MARGINS)})
+    safety: float = field(default=1.0, metadata={"help": "factor on the first-order margins (≥ 0)"})
+    spacing: float | None = field(default=None, metadata={"help": "one sample spacing r (rad) for every point "
+                                                                  "instead of the neighbour gaps"})
+    search: bool = field(default=True, metadata={"help": "search the fit's maximum over the collision surface "
+                                                         "with the exact oracle (when one is available)"})
+    search_seeds: int = field(default=32, metadata={"help": "search: the highest surface samples seeded"})
+    max_search_seeds: int = field(default=128, metadata={"help": "search: at most this many loose-bound seeds"})
+    max_search_radius: float = field(default=0.1, metadata={"help": "search: largest step and covering "
+                                                                    "spacing (rad)"})
+    tolerance: float = field(default=1e-4, metadata={"help": "search: bisection tolerance onto the surface (rad)"})
+    search_children: int = field(default=4, metadata={"help": "search: random steps per seed and iteration"})
+    search_iterations: int = field(default=40, metadata={"help": "search: iterations of the pattern search"})
+
+    def __post_init__(self):
+        if self.margin not in MARGINS:
+            raise ConfigError(f"margin must be one of {', '.join(MARGINS)}, got {self.margin!r}")
+        if not isinstance(self.search, bool):
+            raise ConfigError(f"search must be true or false, got {self.search!r}")
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in ("margin", "search") or (f.name == "spacing" and value is None):
+                continue
+            kind = int if f.type == "int" else float
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            ok = ok and (value == int(value) if kind is int else True)
+            positive = f.name not in ("safety", "spacing", "search_seeds", "max_search_seeds")
+            if not ok or value < 0 or (positive and value <= 0):
+                need = ("an integer" if kind is int else "a number") + (" > 0" if positive else " ≥ 0")
+                raise ConfigError(f"{f.name} must be {need}, got {value!r}")
+            object.__setattr__(self, f.name, kind(value))
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def from_dict(cls, value=None, where: str = "calibration") -> "CalibrationSettings":
+        """Settings from ``None``, a dict or a :class:`CalibrationSettings`; an unknown key is a
+        :class:`~hybrid_collision.errors.ConfigError` naming it and listing the valid ones."""
+        if value is None:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where} must be a table of settings ({', '.join(cls.keys())}), "
+                              f"got {type(value).__name__}")
+        unknown = sorted(set(value) - set(cls.keys()))
+        if unknown:
+            raise ConfigError(f"{where} has unknown setting(s) {', '.join(map(repr, unknown))}; "
+                              f"valid: {', '.join(cls.keys())}")
+        try:
+            return cls(**value)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def offset_kwargs(self) -> dict:
+        """Keyword arguments of :func:`calibrate_offset` (everything but ``search``)."""
+        return {k: v for k, v in asdict(self).items() if k != "search"}
 
 
 def count_false_negatives(approx: Approximator, q_collide) -> int:
