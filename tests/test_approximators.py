@@ -302,10 +302,10 @@ def test_mlp_weights_and_clip_change_the_fit(data2d):
 
 def test_svr_support_vector_count_is_controllable(data2d):
     small = fit_svr_n_support(data2d.q, data2d.d, 40, n_train=400, rel_tol=0.15)
-    assert abs(small.n_support - 40) <= 6
+    assert abs(small.n_support_ - 40) <= 6
     big = fit_svr_n_support(data2d.q, data2d.d, 150, n_train=400, rel_tol=0.15)
-    assert abs(big.n_support - 150) <= 23
-    assert big.architecture == f"{big.n_support} SV"
+    assert abs(big.n_support_ - 150) <= 23
+    assert big.architecture == f"{big.n_support_} SV"
 
 
 def test_fourier_with_every_coefficient_interpolates_the_grid():
@@ -396,5 +396,5 @@ def test_cost_estimates_are_consistent(fitted):
     small = fitted["mlp-1"]
     assert small.n_params == 4 * 6 + 6 + 6 + 1
     assert small.n_flops > 2 * small.n_params
-    assert fitted["svr"].n_flops > fitted["svr"].n_support * 20
+    assert fitted["svr"].n_flops > fitted["svr"].n_support_ * 20
     assert fitted["fourier-2d"].n_flops > 40 * 20

@@ -12,7 +12,8 @@ pair and shared by all its rows:
 
 :func:`run_table1` writes ``table1.md`` (ours beside the paper's figures), ``table1.json``, the
 Fig. 5 / Fig. 6 panels (:func:`~hybrid_collision.table1_figures.figure_panels`) and every trained
-approximator (``approximators/*.npz``). :func:`train_file` is ``hybrid-collision train``.
+approximator (``approximators/*.npz``). :func:`~hybrid_collision.learning.train_file` (the
+``hybrid-collision train`` command) lives in :mod:`hybrid_collision.learning` and is re-exported here.
 """
 
 from __future__ import annotations
@@ -31,6 +32,10 @@ from typing import Callable
 import numpy as np
 
 from hybrid_collision.errors import ConfigError, HybridCollisionError, InputError
+from hybrid_collision.learning import dataset_oracle, resolve_options, train_file  # noqa: F401  (re-exported)
+
+__all__ = ["PAIRS", "ROWS", "FULL_SIZES", "QUICK_SIZES", "PairSpec", "RowSpec", "Sizes", "run_table1",
+           "select_pairs", "table1_markdown", "train_file"]
 
 FORMAT = "hybrid-collision/table1"
 FORMAT_VERSION = 1
@@ -61,17 +66,15 @@ class PairSpec:
 
 @dataclass(frozen=True)
 class RowSpec:
-    """One row: method, the paper's label of its size, approximator options.
-
-    ``n_support``: SVR only — ``epsilon`` is searched (:func:`~hybrid_collision.approximators.svr.fit_svr_n_support`)
-    for this many support vectors. ``figure``: the paper figure drawn for this row (Fig. 5 / 6).
+    """One row: method, the paper's label of its size, approximator options (the SVR rows give
+    ``n_support``: the approximator searches its ε for that many support vectors).
+    ``figure``: the paper figure drawn for this row (Fig. 5 / 6).
     """
 
     pair: str
     method: str
     label: str
     options: dict = field(default_factory=dict)
-    n_support: int | None = None
     figure: str | None = None
 
 
@@ -87,8 +90,8 @@ PAIRS: dict[str, PairSpec] = {
 }
 
 ROWS: tuple[RowSpec, ...] = (
-    RowSpec("solo12_2d", "svr", "313 SV", {"n_train": 2000}, n_support=313, figure="fig6"),
-    RowSpec("solo12_2d", "svr", "47 SV", {"n_train": 2000}, n_support=47),
+    RowSpec("solo12_2d", "svr", "313 SV", {"n_train": 2000, "n_support": 313}, figure="fig6"),
+    RowSpec("solo12_2d", "svr", "47 SV", {"n_train": 2000, "n_support": 47}),
     RowSpec("solo12_2d", "fourier", "112 coeffs", {"n_coefficients": 112}),
     RowSpec("solo12_2d", "fourier", "47 coeffs", {"n_coefficients": 47}),
     RowSpec("solo12_2d", "fourier", "26 coeffs", {"n_coefficients": 26}),
@@ -160,36 +163,6 @@ def _slug(text: str) -> str:
 # one approximator through the pipeline
 
 
-def resolve_options(dataset, method: str, options: dict | None, seed: int = 0) -> dict:
-    """``train_pair`` options from user-level ones: ``architecture`` (``"[4,8,1]"``) → ``hidden``
-    for the MLP; ``n_support`` for the SVR → the ``epsilon`` giving that many support vectors
-    on this dataset (searched with the same subsample and seed the pipeline then uses)."""
-    opts = dict(options or {})
-    if method == "mlp" and "architecture" in opts:
-        from hybrid_collision.approximators import parse_architecture
-
-        if "hidden" in opts:
-            raise ConfigError("give the MLP's hidden widths or its architecture, not both")
-        _, opts["hidden"] = parse_architecture(str(opts.pop("architecture")))
-        opts["hidden"] = list(opts["hidden"])
-    n_support = opts.pop("n_support", None)
-    if n_support is not None:
-        if method != "svr":
-            raise ConfigError(f"n_support is an SVR option, not a {method} one")
-        if "epsilon" in opts:
-            raise ConfigError("give the SVR's epsilon or its n_support, not both")
-        from hybrid_collision.approximators import fit_svr_n_support
-
-        meta = dataset.meta
-        svr = fit_svr_n_support(
-            np.asarray(dataset.q, dtype=np.float64), np.asarray(dataset.d, dtype=np.float64), int(n_support),
-            periodic=meta["periodic"], box=meta["box"], seed=opts.get("seed", seed),
-            **{k: v for k, v in opts.items() if k != "seed"},
-        )
-        opts["epsilon"] = float(svr.epsilon)
-    return opts
-
-
 def _rmse_target(approx, d: np.ndarray, raw: np.ndarray) -> float:
     """RMSE against what the approximator was trained on (``target(d)``: dS saturated by its
     ``clip``), the fair measure of fit quality for a clipped target."""
@@ -202,10 +175,7 @@ def _fit_row(dataset, spec: RowSpec, options: dict, seed: int, oracle) -> tuple[
     from hybrid_collision.learning import train_pair
 
     t0 = time.perf_counter()
-    wanted = dict(options)
-    if spec.n_support:
-        wanted["n_support"] = spec.n_support
-    opts = resolve_options(dataset, spec.method, wanted, seed)
+    opts = resolve_options(spec.method, options)
     result = train_pair(dataset, spec.method, opts, seed=seed, oracle=oracle, timing=False)
     seconds = time.perf_counter() - t0
     approx, m, cal = result.approximator, result.metrics, result.calibration
@@ -234,7 +204,8 @@ def _fit_row(dataset, spec: RowSpec, options: dict, seed: int, oracle) -> tuple[
         "seconds": seconds,
     }
     if spec.method == "svr":
-        row["n_support"] = int(approx.n_support)
+        row["n_support"] = int(approx.n_support_)
+        row["epsilon"] = float(approx.epsilon_)
     return row, approx
 
 
@@ -317,6 +288,39 @@ def _row_options(spec: RowSpec, quick: bool, options: dict | None) -> dict:
     return opts
 
 
+def select_pairs(pairs=None) -> tuple[str, ...]:
+    """Pair keys of :data:`PAIRS` in table order, from ``None`` (all), a list of keys or a
+    comma-separated string (``"solo12_2d,talos"``); an unknown key is a ConfigError listing the
+    valid ones."""
+    if pairs is None:
+        return tuple(PAIRS)
+    if isinstance(pairs, str):
+        pairs = pairs.split(",")
+    wanted = [str(p).strip() for p in pairs]
+    unknown = [p for p in wanted if p not in PAIRS]
+    if unknown or not wanted:
+        what = f"unknown pair(s) {', '.join(map(repr, unknown))}" if unknown else "no pair given"
+        raise ConfigError(f"table1: {what}; valid pairs: {', '.join(PAIRS)}")
+    return tuple(k for k in PAIRS if k in wanted)
+
+
+def _search_rows(search, quick: bool) -> tuple[str, ...]:
+    """The rows calibrated by the oracle search, as pair keys or ``pair:method`` strings."""
+    if search is None:
+        return QUICK_SEARCH if quick else tuple(PAIRS)
+    if isinstance(search, bool):
+        return tuple(PAIRS) if search else ()
+    if isinstance(search, str):
+        search = search.split(",")
+    out = tuple(str(x).strip() for x in search)
+    methods = {r.method for r in ROWS}
+    bad = [x for x in out if x.split(":")[0] not in PAIRS or (":" in x and x.split(":", 1)[1] not in methods)]
+    if bad:
+        raise ConfigError(f"table1: search names unknown row(s) {', '.join(map(repr, bad))}; give pair keys "
+                          f"({', '.join(PAIRS)}) or 'pair:method' (methods {', '.join(sorted(methods))})")
+    return out
+
+
 def _paper(spec: RowSpec, dims: int) -> dict:
     if spec.pair == "talos":  # the paper reports this pair in Fig. 7 only
         return {}
@@ -345,34 +349,27 @@ def run_table1(
     jobs: processes for sampling (oracle calls) and for training rows side by side.
     sizes: ``{pair key: Sizes or (n_random, n_surface, grid)}`` overriding the mode's sizes.
     options: ``{method: {option: value}}`` merged over every row's approximator options.
-    search: calibrate with the exact-oracle search (True), the tangent bound (False), or per row
-        (pair keys or ``"pair:method"`` strings); default: every row in full mode,
-        :data:`QUICK_SEARCH` in quick.
+    search: calibrate with the exact-oracle search (True), the tangent bound (False, faster: no
+        oracle calls), or per row (pair keys or ``"pair:method"`` strings); default: every row in
+        full mode, :data:`QUICK_SEARCH` in quick.
     c_timing: time the generated C of each approximator (needs gcc); Python times always.
-    pairs: only the rows of these pair keys (default: all of :data:`PAIRS`).
+    pairs: only the rows of these pair keys (a list or ``"solo12_2d,talos"``; default: all of
+        :data:`PAIRS`); only their datasets are sampled.
     Returns ``{"rows", "datasets", "seconds", "quick", "markdown", "json", "figures", …}``.
     """
     import hybrid_collision as hc
     from hybrid_collision.learning import sample_pair
 
     start = time.perf_counter()
-    out = Path(out_dir) if out_dir is not None else Path("table1")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "approximators").mkdir(exist_ok=True)
     if int(jobs) != jobs or jobs < 1:
         raise InputError(f"jobs must be a positive integer, got {jobs!r}")
     pair_sizes = _sizes(quick, sizes)
-    if pairs is None:
-        pairs = tuple(PAIRS)
-    unknown = sorted(set(pairs) - set(PAIRS))
-    if unknown or not pairs:
-        raise ConfigError(f"pairs must name some of {sorted(PAIRS)}, got {list(pairs)!r}")
+    pairs = select_pairs(pairs)
     specs = tuple(r for r in ROWS if r.pair in pairs)
-    if search is None:
-        search = QUICK_SEARCH if quick else tuple(PAIRS)
-    elif isinstance(search, bool):
-        search = tuple(PAIRS) if search else ()
-    search = tuple(search)
+    search = _search_rows(search, quick)
+    out = Path(out_dir) if out_dir is not None else Path("table1")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "approximators").mkdir(exist_ok=True)
 
     def searched(spec: RowSpec) -> bool:
         return spec.pair in search or f"{spec.pair}:{spec.method}" in search
@@ -572,103 +569,3 @@ def table1_markdown(result: dict) -> str:
     if figs:
         lines += ["", "## Figures", ""] + [f"* `{Path(f).name}`" for f in figs]
     return "\n".join(lines) + "\n"
-
-
-# ---------------------------------------------------------------------------------------------
-# hybrid-collision train
-
-
-def dataset_oracle(dataset):
-    """Exact collision check ``q (N, k) → bool (N,)`` rebuilt from a dataset's ``meta`` (robot
-    source, bodies, joints, box, rest pose), for the calibration search."""
-    from hybrid_collision.jointspace.oracle import CollisionOracle
-    from hybrid_collision.jointspace.pair import JointSpacePair
-    from hybrid_collision.robot import load_robot
-
-    meta = dataset.meta
-    try:
-        source = meta["source"]
-        if "example_robot_data" in source:
-            robot = load_robot(source["example_robot_data"])
-        else:
-            robot = load_robot(urdf=source["urdf"], srdf=source.get("srdf"), package_dirs=source.get("package_dirs"))
-        pair = JointSpacePair(robot, list(meta["bodies_a"]), list(meta["bodies_b"]), list(meta["joints"]),
-                              box=np.array(meta["box"]), q_rest=np.array(meta["q_rest"]), name=meta["pair"])
-    except KeyError as exc:
-        raise InputError(
-            f"the dataset's meta lacks {exc} to rebuild its collision checker; train with search=False "
-            "(`--no-search`) or re-sample the dataset"
-        ) from None
-    return CollisionOracle(pair).in_collision
-
-
-def train_file(
-    dataset_path,
-    method: str = "mlp",
-    options: dict | None = None,
-    seed: int = 0,
-    out_path=None,
-    *,
-    search: bool = True,
-    timing: bool = True,
-    progress: bool = False,
-) -> dict:
-    """``hybrid-collision train``: load a dataset, run :func:`~hybrid_collision.learning.train_pair`,
-    save the calibrated approximator to ``out_path`` and return the DESIGN §6 ``train --json`` keys
-    (``method, architecture, n_params, rmse, offset, false_negatives, lost_range_pct``) and more.
-
-    options: the method's options (``hidden`` or ``architecture`` for the MLP, ``n_support`` or
-    ``epsilon`` … for the SVR, ``n_coefficients`` for Fourier). search: calibrate with the exact
-    collision check rebuilt from the dataset (else the oracle-free tangent bound).
-    Without a grid in the dataset the held-out metrics are ``None`` (``metrics_note`` says why);
-    the Fourier method needs the grid (it is fitted on it) and raises :class:`InputError`.
-    """
-    from hybrid_collision.jointspace.dataset import load_dataset
-    from hybrid_collision.learning import train_pair
-
-    if out_path is None:
-        raise InputError("out_path is required: where to write the trained approximator (.npz)")
-    path = Path(dataset_path)
-    dataset = load_dataset(path)
-    if dataset.grid is None and method == "fourier":
-        raise InputError(
-            f"dataset {str(path)!r} has no grid: the fourier approximator is the FFT of dS on a regular grid. "
-            "Re-sample it with a grid (`hybrid-collision sample … --grid N`), or use --method mlp|svr"
-        )
-    t0 = time.perf_counter()
-    opts = resolve_options(dataset, method, options, seed)
-    oracle = dataset_oracle(dataset) if search else None
-    result = train_pair(dataset, method, opts, seed=seed, oracle=oracle, progress=progress, timing=timing)
-    seconds = time.perf_counter() - t0
-    approx = result.approximator
-    out_path = Path(out_path)
-    approx.save(out_path)
-    summary = {
-        "method": approx.method,
-        "architecture": approx.architecture,
-        "n_params": int(approx.n_params),
-        "rmse": None,
-        "offset": float(approx.offset),
-        "false_negatives": None,
-        "lost_range_pct": None,
-        "path": str(out_path),
-        "dataset": str(path),
-        "pair": dataset.meta.get("pair"),
-        "seed": int(seed),
-        "seconds": seconds,
-        "options": {k: v for k, v in opts.items() if k not in ("box", "periodic", "progress")},
-        "calibration": result.calibration.to_dict(),
-    }
-    if approx.method == "svr":
-        summary["n_support"] = int(approx.n_support)
-    if result.metrics is not None:
-        m = result.metrics.to_dict()
-        summary.update({k: m[k] for k in ("rmse", "false_negatives", "lost_range_pct")})
-        summary["metrics"] = m
-    else:
-        summary["metrics"] = None
-        summary["metrics_note"] = (
-            "the dataset has no held-out grid, so RMSE, false negatives and lost range are not measured; "
-            "re-sample it with a grid to get them"
-        )
-    return _finite(summary)

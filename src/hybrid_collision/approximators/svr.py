@@ -3,8 +3,9 @@
 ``d(q) = Σ_i α_i exp(−γ ‖x(q) − s_i‖²) + b`` on the same cos/sin input map as the MLP; the
 support vectors ``s_i``, dual coefficients ``α_i`` and intercept ``b`` are copied out of
 scikit-learn's ``SVR``. The number of support vectors is set by ``epsilon`` (points inside the
-ε-tube are not support vectors), ``C`` and the training subsample size ``n_train``;
-:func:`fit_svr_n_support` searches ``epsilon`` for a target count (the paper's 313 and 47 rows).
+ε-tube are not support vectors), ``C`` and the training subsample size ``n_train``; with
+``n_support=K`` the approximator searches ``epsilon`` itself for about K support vectors (the
+paper's 313 and 47 rows) and reports the count it reached as ``n_support_``.
 """
 
 from __future__ import annotations
@@ -36,6 +37,11 @@ class SVRApproximator(Approximator):
         O(N²)–O(N³), and the subsample bounds the number of support vectors.
     clip: ``(low, high)`` saturation of the target, as for the MLP.
     seed: subsample seed.
+    n_support: target number of support vectors, or None (use ``epsilon`` as given). ``fit`` then
+        searches ε on the same subsample (log scale, from ``epsilon``: bracketing by factors of 4,
+        then safeguarded interpolation of log(count)) until the count is within ``n_support_rtol``
+        of the target, or keeps the closest after ``n_support_max_fits`` fits. Deterministic.
+        The ε used is ``epsilon_``, the count reached ``n_support_``.
     """
 
     method = "svr"
@@ -50,6 +56,9 @@ class SVRApproximator(Approximator):
         clip=None,
         seed: int = 0,
         tol: float = 1e-4,
+        n_support: int | None = None,
+        n_support_rtol: float = 0.05,
+        n_support_max_fits: int = 20,
         periodic=None,
         box=None,
         progress: bool = False,
@@ -71,36 +80,99 @@ class SVRApproximator(Approximator):
             raise InputError(f"gamma must be a positive number, got {gamma!r}")
         if self.n_train is not None and self.n_train < 2:
             raise InputError(f"n_train must be ≥ 2 or None, got {n_train!r}")
+        if n_support is not None and (isinstance(n_support, bool) or int(n_support) != n_support or n_support < 1):
+            raise InputError(f"n_support must be a positive integer or None, got {n_support!r}")
+        self.n_support = None if n_support is None else int(n_support)
+        self.n_support_rtol = float(n_support_rtol)
+        self.n_support_max_fits = int(n_support_max_fits)
+        if not (0 <= self.n_support_rtol < 1 and math.isfinite(self.n_support_rtol)):
+            raise InputError(f"n_support_rtol must be in [0, 1), got {n_support_rtol!r}")
+        if self.n_support_max_fits < 1:
+            raise InputError(f"n_support_max_fits must be ≥ 1, got {n_support_max_fits!r}")
+        if self.n_support is not None and self.epsilon <= 0:
+            raise InputError("with n_support, epsilon is the search's starting point and must be > 0")
         self.support_vectors_ = np.zeros((0, 0))
         self.dual_coef_ = np.zeros(0)
         self.intercept_ = 0.0
         self.gamma_ = 0.0
+        self.epsilon_ = self.epsilon
 
     def target(self, d: np.ndarray) -> np.ndarray:
         """The training target: ``d``, saturated by ``clip`` if set."""
         return clip_target(d, self.clip)
 
     def fit(self, q, d, sample_weight=None) -> "SVRApproximator":
-        """Fit on ``q`` (N, k), ``d`` (N,); uses a seeded subsample of ``n_train`` rows."""
+        """Fit on ``q`` (N, k), ``d`` (N,); uses a seeded subsample of ``n_train`` rows (and, with
+        ``n_support``, searches ε on it)."""
         q, d, sample_weight = self._check_fit_data(q, d, sample_weight)
         fm = self._setup_features(q.shape[1])
         idx = np.arange(len(d))
         if self.n_train is not None and self.n_train < len(d):
             idx = np.sort(np.random.default_rng(self.seed).choice(len(d), self.n_train, replace=False))
-        x = fm.transform(q[idx])
-        reg = SVR(kernel="rbf", C=self.C, epsilon=self.epsilon, gamma=self.gamma, tol=self.tol, cache_size=500)
-        if self.progress:
-            print(f"SVR: fitting {len(idx)} samples…", file=sys.stderr, flush=True)
+        x, y = fm.transform(q[idx]), self.target(d[idx])
+        w = None if sample_weight is None else sample_weight[idx]
+        if self.n_support is not None and self.n_support > len(idx):
+            raise InputError(
+                f"n_support={self.n_support} exceeds the {len(idx)} training rows (every support vector is one); "
+                "raise n_train (or give more samples)"
+            )
         with threadpool_limits(1):
-            reg.fit(x, self.target(d[idx]), sample_weight=None if sample_weight is None else sample_weight[idx])
+            if self.n_support is None:
+                reg, eps = self._fit_svr(x, y, w, self.epsilon), self.epsilon
+            else:
+                reg, eps = self._search_epsilon(x, y, w)
         self.support_vectors_ = np.array(reg.support_vectors_, dtype=np.float64)
         self.dual_coef_ = np.array(reg.dual_coef_[0], dtype=np.float64)
         self.intercept_ = float(reg.intercept_[0])
         self.gamma_ = float(reg._gamma)
+        self.epsilon_ = float(eps)
         return self
 
+    def _fit_svr(self, x, y, w, epsilon: float) -> SVR:
+        reg = SVR(kernel="rbf", C=self.C, epsilon=epsilon, gamma=self.gamma, tol=self.tol, cache_size=500)
+        if self.progress:
+            print(f"SVR: fitting {len(x)} samples, epsilon {epsilon:.4g}…", file=sys.stderr, flush=True)
+        return reg.fit(x, y, sample_weight=w)
+
+    def _search_epsilon(self, x, y, w) -> tuple[SVR, float]:
+        """ε for ``n_support`` support vectors: the count falls as ε grows (fewer points outside
+        the tube). Bracket from ``epsilon`` by factors of 4 within [1e-9, ptp(y)], then shrink the
+        bracket in log ε, stepping where log(1 + count) interpolates to the target (bisection when
+        that falls in the outer 10 % of the bracket). Returns the closest fit."""
+        target = self.n_support
+        tol = self.n_support_rtol * target
+        lo, hi = 1e-9, max(float(np.ptp(y)), 1e-6)  # ε ≥ ptp(y): the tube holds every point
+        lo_n = hi_n = None  # counts at the bracket ends once measured
+        eps = min(max(self.epsilon, lo), hi)
+        best: tuple[float, SVR, float] | None = None
+        for _ in range(self.n_support_max_fits):
+            reg = self._fit_svr(x, y, w, eps)
+            n = len(reg.dual_coef_[0])
+            if best is None or abs(n - target) < best[0]:
+                best = (abs(n - target), reg, eps)
+            if abs(n - target) <= tol:
+                break
+            if n > target:
+                lo, lo_n = eps, n  # too many support vectors: widen the tube
+            else:
+                hi, hi_n = eps, n
+            a, b = math.log(lo), math.log(hi)
+            if lo_n is None:
+                eps = max(eps / 4.0, lo)
+            elif hi_n is None:
+                eps = min(eps * 4.0, hi)
+            else:
+                ya, yb, yt = math.log1p(lo_n), math.log1p(hi_n), math.log1p(target)
+                t = (ya - yt) / (ya - yb) if ya != yb else 0.5
+                t = t if 0.1 <= t <= 0.9 else 0.5
+                eps = math.exp(a + t * (b - a))
+            if lo_n is not None and hi_n is not None and hi / lo < 1.001:
+                break  # the bracket has closed: the count jumps over the target here
+        return best[1], best[2]
+
     @property
-    def n_support(self) -> int:
+    def n_support_(self) -> int:
+        """Number of support vectors of the fitted model."""
         return int(len(self.dual_coef_))
 
     # -- evaluation -----------------------------------------------------------------------
@@ -147,23 +219,23 @@ class SVRApproximator(Approximator):
     @property
     def architecture(self) -> str:
         self._require_fitted()
-        return f"{self.n_support} SV"
+        return f"{self.n_support_} SV"
 
     @property
     def n_params(self) -> int:
         fm = self._require_fitted()
-        return int(self.n_support * (fm.n_features + 1) + 2)
+        return int(self.n_support_ * (fm.n_features + 1) + 2)
 
     def cost(self) -> tuple[int, int]:
         fm = self._require_fitted()
-        m, s = fm.n_features, self.n_support
+        m, s = fm.n_features, self.n_support_
         per_sv = 3 * m + 2 + 2 + (2 * m + 1)  # distance, exp arg, value, gradient accumulation
         f_ops, f_trans = fm.cost()
         return s * per_sv + 1 + f_ops, s + f_trans
 
     # -- persistence ----------------------------------------------------------------------
     def _get_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-        state = {"intercept": self.intercept_, "gamma_value": self.gamma_}
+        state = {"intercept": self.intercept_, "gamma_value": self.gamma_, "epsilon_value": self.epsilon_}
         return state, {"support_vectors": self.support_vectors_, "dual_coef": self.dual_coef_}
 
     def _set_state(self, state, arrays) -> None:
@@ -178,27 +250,11 @@ class SVRApproximator(Approximator):
             raise ModelFileError(f"SVR file has an invalid gamma {gamma!r} or intercept {intercept!r}")
         self.support_vectors_, self.dual_coef_ = s, a
         self.gamma_, self.intercept_ = gamma, intercept
+        self.epsilon_ = float(state.get("epsilon_value", self.epsilon))  # files before n_support: as given
 
 
-def fit_svr_n_support(q, d, n_support: int, *, sample_weight=None, rel_tol: float = 0.05, max_steps: int = 20, **params) -> SVRApproximator:
-    """Fit SVRs, bisecting ``epsilon`` (log scale) until the support-vector count is within
-    ``rel_tol`` of ``n_support`` (or the closest one after ``max_steps``). Deterministic."""
-    if n_support < 1:
-        raise InputError(f"n_support must be ≥ 1, got {n_support}")
-    params.pop("epsilon", None)
-    d_arr = np.asarray(d, dtype=np.float64)
-    lo, hi = 1e-6, float(np.ptp(d_arr)) if d_arr.size else 1.0
-    best = None
-    for _ in range(max_steps):
-        eps = math.sqrt(lo * hi)
-        approx = SVRApproximator(epsilon=eps, **params).fit(q, d, sample_weight)
-        gap = abs(approx.n_support - n_support)
-        if best is None or gap < best[0]:
-            best = (gap, approx)
-        if gap <= rel_tol * n_support:
-            break
-        if approx.n_support > n_support:
-            lo = eps  # too many support vectors: widen the tube
-        else:
-            hi = eps
-    return best[1]
+def fit_svr_n_support(q, d, n_support: int, *, sample_weight=None, rel_tol: float = 0.05, max_steps: int = 20,
+                      **params) -> SVRApproximator:
+    """``SVRApproximator(n_support=n_support, …).fit(q, d)`` (kept for existing callers)."""
+    return SVRApproximator(n_support=n_support, n_support_rtol=rel_tol, n_support_max_fits=max_steps,
+                           **params).fit(q, d, sample_weight)
