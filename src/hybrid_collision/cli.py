@@ -286,12 +286,43 @@ def _train_options(args) -> dict:
     return options
 
 
+def _calibration_flags():
+    """(setting, flag, argparse keywords) of every calibration setting but ``search`` (that one
+    is ``--no-search``), from :class:`CalibrationSettings` — its names, types, defaults, help."""
+    from dataclasses import fields
+
+    from hybrid_collision.approximators.calibration import MARGINS, CalibrationSettings
+
+    kinds = {"str": str, "int": int, "float": float, "float | None": float}
+    out = []
+    for f in fields(CalibrationSettings):
+        if f.name == "search":
+            continue
+        default = "" if f.default is None else f" (default {f.default})"
+        kw = {"type": kinds[f.type], "dest": "calibration_" + f.name, "metavar": f.name.split("_")[-1].upper(),
+              "help": f"calibration: {f.metadata['help']}{default}"}
+        if f.name == "margin":
+            kw["choices"] = MARGINS
+        out.append((f, "--calibration-" + f.name.replace("_", "-"), kw))
+    return out
+
+
+def _calibration_options(args) -> dict:
+    """``--no-search`` and the ``--calibration-*`` flags given → ``calibration`` settings
+    (validated by the pipeline, :class:`CalibrationSettings`)."""
+    out = {f.name: getattr(args, "calibration_" + f.name) for f, _, _ in _calibration_flags()
+           if getattr(args, "calibration_" + f.name) is not None}
+    if args.no_search:
+        out["search"] = False
+    return out
+
+
 def cmd_train(args) -> int:
     from hybrid_collision.model import json_safe
     from hybrid_collision.table1 import train_file
 
     result = json_safe(train_file(args.dataset, args.method, _train_options(args), seed=args.seed,
-                                  out_path=args.output, search=not args.no_search,
+                                  out_path=args.output, calibration=_calibration_options(args),
                                   progress=_progress(args) is not False))
     if args.json:
         _print_json(result)
@@ -307,7 +338,8 @@ def cmd_table1(args) -> int:
     from hybrid_collision.table1 import run_table1
 
     result = json_safe(run_table1(quick=args.quick, out_dir=args.output, seed=args.seed, jobs=args.jobs,
-                                  progress=_progress(args)))
+                                  progress=_progress(args), pairs=args.pairs,
+                                  search=False if args.no_search else None))
     if args.json:
         _print_json(result)
         return 0
@@ -320,6 +352,12 @@ def cmd_table1(args) -> int:
 
 
 # ----------------------------------------------------------------------------------------------
+
+
+def _table1_pairs() -> tuple[str, ...]:
+    from hybrid_collision.table1 import PAIRS
+
+    return tuple(PAIRS)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -404,11 +442,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-coefficients", type=int, help="fourier: kept coefficients (e.g. 112, 47, 26)")
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     p.add_argument("--no-search", action="store_true", help="calibrate without the exact-oracle search (faster)")
+    for _, flag, kw in _calibration_flags():
+        p.add_argument(flag, **kw)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("table1", help="the paper's Table I, reproduced (Solo12 2-D/3-D shoulders, Talos)")
     p.add_argument("--quick", action="store_true", help="smaller datasets (≤ 5 minutes)")
+    p.add_argument("--pairs", metavar="KEYS", help="only these pair blocks, comma-separated: "
+                   + ", ".join(_table1_pairs()) + " (default: all)")
+    p.add_argument("--no-search", action="store_true",
+                   help="calibrate every row with the oracle-free tangent bound, no exact-oracle search (faster)")
     p.add_argument("-o", "--output", default="out/table1", metavar="DIR", help="output folder (default out/table1)")
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     p.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
