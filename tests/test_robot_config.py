@@ -1,11 +1,13 @@
 import math
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import hybrid_collision as hc
+from hybrid_collision.errors import ConfigError
 from hybrid_collision.config import parse_config, validate_against_robot
 
 
@@ -180,3 +182,14 @@ def test_talos_bodies_with_primitive_geometries_have_vertices():
     robot = hc.load_robot("talos")
     vertices = robot.body_vertices("arm_left_7_link")  # mesh + two cylinders (force-torque sensor)
     assert vertices.shape[1] == 3 and len(vertices) > 100
+
+
+def test_bad_calibration_key_in_a_config_is_an_error_at_load(tmp_path):
+    src = (Path(hc.config.__file__).parent / "robots" / "solo12.toml").read_text()
+    bad = src.replace('approximator = { method = "mlp", hidden = [8] }',
+                      'approximator = { method = "mlp", hidden = [8], calibration = { serch = false } }', 1)
+    assert bad != src
+    path = tmp_path / "bad.toml"
+    path.write_text(bad)
+    with pytest.raises(ConfigError, match="serch"):
+        hc.load_config(path)

@@ -11,6 +11,7 @@ from hybrid_collision.build import build_capsule_model, build_model
 from hybrid_collision.codegen import CompiledCollisionModel, generate_c, load_compiled
 from hybrid_collision.config import CollisionConfig, load_config
 from hybrid_collision.controller import SafetyController, SafetyOutput
+from hybrid_collision.learning import sample_pair, train_file, train_pair
 from hybrid_collision.errors import (
     ConfigError,
     HybridCollisionError,
@@ -21,6 +22,7 @@ from hybrid_collision.errors import (
 from hybrid_collision.model import HybridCollisionModel, load_model
 from hybrid_collision.result import CollisionResult
 from hybrid_collision.robot import Robot, load_robot
+from hybrid_collision.table1 import run_table1
 
 __version__ = "0.1.0"
 
@@ -45,4 +47,8 @@ __all__ = [
     "load_config",
     "load_model",
     "load_robot",
+    "run_table1",
+    "sample_pair",
+    "train_file",
+    "train_pair",
 ]

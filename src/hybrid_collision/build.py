@@ -102,14 +102,17 @@ def build_model(
         _log(progress, f"{pair.name}: {result.approximator.architecture}, offset {result.calibration.offset:.4f} rad, "
                        f"lost range {lost:.2f} %, grid false negatives {fn} "
                        f"(sample {t_sample:.1f} s, train {summary['train_seconds']:.1f} s)")
+    by_name = {pair.name: pair for pair in config.joint_space_pairs}
     for pair in config.joint_space_pairs:
         if pair.mirror_of is None:
             continue
         t = time.perf_counter()
+        # a mirrored pair is recalibrated with its source's calibration settings
+        source_settings = by_name[pair.mirror_of].approximator.options.get("calibration")
         dataset = (datasets or {}).get(pair.name) or sample_pair(robot, pair, seed=seed, jobs=jobs, progress=progress)
         result = recalibrate_mirrored(trained[pair.mirror_of], dataset, pair.mirror_signs,
                                       oracle=pair_oracle(robot, pair, pair.mirror_signs) if calibration_search else None,
-                                      seed=seed)
+                                      seed=seed, calibration=source_settings)
         trained[pair.name] = result.approximator
         info["pairs"][pair.name] = {**result.summary(), "mirror_of": pair.mirror_of,
                                     "sample_seconds": time.perf_counter() - t}

@@ -268,6 +268,10 @@ def _joint_space_pairs(items: list, defaults: Gains) -> tuple[JointSpacePairConf
         method = approx_table.pop("method", "mlp")
         if method not in ("mlp", "svr", "fourier"):
             raise ConfigError(f"{where}.approximator.method must be mlp, svr or fourier, got {method!r}")
+        if "calibration" in approx_table:
+            from hybrid_collision.approximators.calibration import CalibrationSettings
+
+            CalibrationSettings.from_dict(approx_table["calibration"], f"{where}.approximator.calibration")
         mirror_of = _get(item, "mirror_of", str, where)
         signs = _get(item, "mirror_signs", list, where, default=[])
         if mirror_of is not None and len(signs) != len(joints):

@@ -8,6 +8,7 @@ One contract (:class:`Approximator`): ``fit(q, d, sample_weight=None)`` → self
 from hybrid_collision.approximators.base import REGISTRY, Approximator, NotFittedError
 from hybrid_collision.approximators.calibration import (
     Calibration,
+    CalibrationSettings,
     calibrate_offset,
     count_false_negatives,
     local_spacing,
@@ -25,6 +26,7 @@ __all__ = [
     "REGISTRY",
     "Approximator",
     "Calibration",
+    "CalibrationSettings",
     "FourierApproximator",
     "MLPApproximator",
     "Metrics",
