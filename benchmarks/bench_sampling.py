@@ -3,7 +3,9 @@
     .venv/bin/python benchmarks/bench_sampling.py [--jobs 2] [--quick] [--out DIR] [--figures]
 
 Prints, per dataset: wall time, oracle calls, stage timings, grid coverage, number of surface
-components, machine load; one JSON object per line at the end (``--json`` prints only those).
+components, clustering of the surface points (share within the bisection tolerance of another
+one, median nearest-neighbour distance), machine load; one JSON object per line at the end
+(``--json`` prints only those).
 """
 
 from __future__ import annotations
@@ -23,6 +25,16 @@ from hybrid_collision.jointspace.oracle import CollisionOracle
 from hybrid_collision.jointspace.presets import solo12_shoulder, talos_left_shoulder
 from hybrid_collision.jointspace.grid import connected_components
 from hybrid_collision.jointspace.sampling import surface_components
+from hybrid_collision.jointspace.signed_distance import make_tree
+
+
+def clustering(ds) -> dict:
+    """Share of surface points within the bisection tolerance of another one; median spacing."""
+    box = ds.joint_box
+    dist, _ = make_tree(box, ds.surface).query(box.tree_coords(ds.surface), k=2)
+    nn = dist[:, 1]
+    tol = ds.meta["tolerance"]
+    return {"clustered_fraction": round(float(np.mean(nn < tol)), 4), "median_nn_rad": float(np.median(nn))}
 
 CASES = {
     # name: (dims, n_random, n_surface, grid, target seconds)
@@ -55,6 +67,8 @@ def run_case(robot, name, dims, n_random, n_surface, grid, target, jobs, seed, o
         "surface_components": n_comp,
         "grid_collision_components_unwrapped": n_coll,
         "fraction_in_collision": round(ds.meta["fraction_in_collision"], 4),
+        **clustering(ds),
+        "sampling": ds.meta["sampling"],
         "loadavg_before": [round(x, 2) for x in load_before],
         "loadavg_after": [round(x, 2) for x in os.getloadavg()],
     }
@@ -71,12 +85,17 @@ def run_case(robot, name, dims, n_random, n_surface, grid, target, jobs, seed, o
     if not quiet:
         print(f"{name}: {seconds:.1f} s (target {target} s), {row['oracle_calls']} oracle calls, "
               f"coverage {row['coverage']}, {n_comp} surface components ({n_coll} collision components on the "
-              f"unwrapped grid), stages {row['timings']}, "
+              f"unwrapped grid), {100 * row['clustered_fraction']:.1f} % of the surface points within the "
+              f"tolerance of another (median spacing {row['median_nn_rad']:.2e} rad), stages {row['timings']}, "
               f"load {row['loadavg_before']} → {row['loadavg_after']}")
     return row
 
 
-def talos_check(quiet):
+#: Talos left shoulder dataset (table1's quick sizes): bounded box, face sampling.
+TALOS = (20_000, 5_000, 40)
+
+
+def talos_check(quiet, jobs=1, seed=0, quick=False):
     robot = hc.load_robot("talos")
     pair = talos_left_shoulder(robot)
     oracle = CollisionOracle(pair)
@@ -86,9 +105,17 @@ def talos_check(quiet):
     us = (time.perf_counter() - t) / len(q) * 1e6
     row = {"case": "talos left shoulder", "pair": pair.name, "box": pair.box.round(4).tolist(),
            "fraction_in_collision": float(flags.mean()), "us_per_call": round(us, 1)}
+    n_random, n_surface, grid = (TALOS[0] // 5, TALOS[1] // 5, 20) if quick else TALOS
+    t = time.perf_counter()
+    ds = sample_dataset(pair, n_random, n_surface, seed=seed, jobs=jobs, grid=grid, progress=None)
+    row.update({"n_random": n_random, "n_surface": n_surface, "grid": grid,
+                "seconds": round(time.perf_counter() - t, 2), "oracle_calls": ds.meta["oracle_calls"],
+                "coverage": ds.meta.get("coverage"), **clustering(ds), "sampling": ds.meta["sampling"]})
     if not quiet:
         print(f"talos {pair.name} in {pair.box.round(3).tolist()}: {flags.mean():.3f} of 5000 configurations "
-              f"collide, {us:.0f} µs per oracle call")
+              f"collide, {us:.0f} µs per oracle call; dataset {n_random} + {n_surface}: {row['seconds']:.1f} s, "
+              f"coverage {row['coverage']}, {ds.meta['sampling'].get('face_rows', 0)} face configurations, "
+              f"{100 * row['clustered_fraction']:.1f} % clustered")
     return row
 
 
@@ -112,7 +139,7 @@ def main(argv=None):
         rows.append(run_case(robot, name, dims, n_random, n_surface, grid, target, args.jobs, args.seed,
                              args.out, args.figures, args.json))
     if not args.only or "talos" in args.only:
-        rows.append(talos_check(args.json))
+        rows.append(talos_check(args.json, args.jobs, args.seed, args.quick))
     for row in rows:
         print(json.dumps(row))
 

@@ -21,8 +21,8 @@ Coverage (:func:`sample_surface`):
    (the paper's original scheme).
 
 *Spreading*: a new surface point within ``min_spacing`` of one already kept is dropped, with
-its bracket (default :func:`default_min_spacing`); when a round keeps under a quarter of its
-points the spacing halves (down to 0), so the count is always reached.
+its bracket (default :func:`default_min_spacing`); when a round keeps less than
+:data:`SPREAD_MIN_KEEP` of its points the spacing halves (down to 0), so the count is always reached.
 
 *Faces of a bounded box* (:func:`sample_faces`): uniform sampling practically never lands in
 a collision set that hugs a face of the box (Talos: a sliver ~5 mrad thin at the arm_left_2
@@ -54,8 +54,12 @@ FACE_ROW_SHARE = 0.05
 FACE_NEAR_SHARE = 0.25
 #: At most this share of the ``n_surface`` points comes from the face brackets.
 FACE_SURFACE_SHARE = 0.1
-#: Default ``min_spacing`` of the surface points, in random-sample spacings (never below 2 × tolerance).
+#: Default ``min_spacing`` of the surface points, in random-sample spacings (never below the tolerance).
 MIN_SPACING_FRACTION = 0.1
+#: A densification round keeping less than this share of its new points halves ``min_spacing``.
+SPREAD_MIN_KEEP = 0.5
+#: ``min_spacing`` is at least this many bisection tolerances.
+MIN_SPACING_TOLERANCES = 1.0
 
 
 @dataclass
@@ -161,9 +165,9 @@ def spread_mask(box: JointBox, kept: np.ndarray, candidates: np.ndarray, min_spa
 
 
 def default_min_spacing(box: JointBox, n_random: int, tolerance: float) -> float:
-    """:data:`MIN_SPACING_FRACTION` random-sample spacings, at least 2 × ``tolerance``."""
+    """:data:`MIN_SPACING_FRACTION` random-sample spacings, at least ``tolerance``."""
     spacing = (box.volume / max(int(n_random), 1)) ** (1.0 / box.k)
-    return max(MIN_SPACING_FRACTION * spacing, 2.0 * tolerance)
+    return max(MIN_SPACING_FRACTION * spacing, MIN_SPACING_TOLERANCES * tolerance)
 
 
 def sample_surface(
@@ -242,7 +246,7 @@ def sample_surface(
     rounds, rate, relaxed = 0, 1.0, 0
     while count < n_surface:
         need = min(n_surface - count, 2 * count)
-        n_probe = min(int(math.ceil(need / max(rate, 0.25))), 4 * count)
+        n_probe = min(int(math.ceil(need / max(rate, SPREAD_MIN_KEEP))), 4 * count)
         all_s = np.concatenate([p.surface for p in parts])
         # Parents drawn with weights 1 / (surface points nearby): thin parts fill in first.
         crowd = _tree(box, all_s).query_ball_point(
@@ -269,7 +273,7 @@ def sample_surface(
         found = bisect(oracle, q_in, q_out, tolerance)
         kept = keep(found, need)
         rate = len(kept) / max(len(found), 1)
-        if rate < 0.25 and r_min > 0:  # the surface is full at this spacing: halve it
+        if rate < SPREAD_MIN_KEEP and r_min > 0:  # the surface is full at this spacing: halve it
             r_min = 0.0 if r_min <= tolerance / 8 else 0.5 * r_min
             relaxed += 1
             if len(kept) == 0:
