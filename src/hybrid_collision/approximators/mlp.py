@@ -21,6 +21,7 @@ from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
+from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
 from hybrid_collision.approximators.training import surface_weights
 from hybrid_collision.errors import InputError, ModelFileError
 
@@ -85,6 +86,10 @@ class MLPApproximator(Approximator):
         d > 0 samples then predicted in collision) or ``"rmse"``.
     validation_fraction: share of the samples held out (seeded) to score restarts; 0 scores on
         the training samples themselves (tiny nets hardly overfit).
+    tune_iter: L-BFGS iterations of the *lost-range tuning* that follows the fit (0 = off;
+        :mod:`~hybrid_collision.approximators.lost_range_tuning`): squared error + ``tune_weight`` ×
+        a smooth count of the free samples (d < ``tune_band``) at or below a soft maximum
+        (temperature ``tune_temperature``) of the colliding ones, logistic width ``tune_softness``.
     refine_rounds: rounds of *boundary reweighting* after the first fit (0 = off). Each round
         takes the conservative threshold τ = max prediction over the d ≤ 0 samples, marks every
         sample on the wrong side of τ ± ``refine_margin`` (colliding with prediction > τ − margin,
@@ -99,7 +104,7 @@ class MLPApproximator(Approximator):
     progress: show a tqdm bar on stderr.
 
     The defaults are the recipe measured best for the lost range of motion
-    (benchmarks/approximator_probe.md); ``clip=None, surface_weight=None, refine_rounds=0`` is the
+    (benchmarks/approximator_probe.md); ``clip=None, surface_weight=None, tune_iter=0`` is the
     paper's plain squared-error fit.
     """
 
@@ -121,7 +126,12 @@ class MLPApproximator(Approximator):
         n_restarts: int = 1,
         selection: str = "conservative",
         validation_fraction: float = 0.0,
-        refine_rounds: int = 20,
+        tune_iter: int = 2000,
+        tune_weight: float = 1.0,
+        tune_softness: float = 0.005,
+        tune_temperature: float = 0.002,
+        tune_band: float = 0.1,
+        refine_rounds: int = 0,
         refine_margin: float = 0.01,
         refine_factor: float = 3.0,
         refine_iter: int | None = None,
@@ -141,6 +151,10 @@ class MLPApproximator(Approximator):
         self.n_restarts = int(n_restarts)
         self.selection = str(selection)
         self.validation_fraction = float(validation_fraction)
+        self.tune_iter, self.tune_weight = int(tune_iter), float(tune_weight)
+        self.tune_softness, self.tune_temperature, self.tune_band = (
+            float(tune_softness), float(tune_temperature), float(tune_band))
+        self.tuning  # validates the tuning settings
         self.refine_rounds = int(refine_rounds)
         self.refine_margin = float(refine_margin)
         self.refine_factor = float(refine_factor)
@@ -165,6 +179,12 @@ class MLPApproximator(Approximator):
         self.biases_: list[np.ndarray] = []
         self.n_iter_: int = 0
         self.restart_scores_: list[float] = []
+
+    @property
+    def tuning(self) -> LostRangeTuning:
+        """The lost-range tuning settings (``tune_*`` parameters)."""
+        return LostRangeTuning(self.tune_iter, self.tune_weight, self.tune_softness, self.tune_temperature,
+                               self.tune_band)
 
     @property
     def _refine_iter(self) -> int:
@@ -215,7 +235,7 @@ class MLPApproximator(Approximator):
         best = None
         self.restart_scores_ = []
         bar = tqdm(
-            total=(self.max_iter + self.refine_rounds * self._refine_iter) * self.n_restarts,
+            total=(self.max_iter + self.refine_rounds * self._refine_iter + self.tuning.iterations) * self.n_restarts,
             desc=f"MLP {self._arch_string(fm.n_features)}",
             disable=not self.progress,
             file=sys.stderr,
@@ -226,6 +246,11 @@ class MLPApproximator(Approximator):
             for r in range(self.n_restarts):
                 reg, n_iter = self._train_one(x[tr], y[tr], sw_tr, d[tr], (mu, sigma), self.seed + r, bar)
                 weights, biases = self._fold(reg, mu, sigma)
+                weights, biases, n_tune = tune_lost_range(
+                    weights, biases, x[tr], t[tr], d[tr], sw_tr, self.tuning, callback=lambda: bar.update(1)
+                )
+                bar.update(self.tuning.iterations - n_tune)
+                n_iter += n_tune
                 raw = self._forward(x[val], weights, biases)[0]
                 rmse = float(np.sqrt(np.mean((raw - t[val]) ** 2)))
                 if self.selection == "conservative":

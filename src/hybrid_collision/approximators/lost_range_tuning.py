@@ -1,0 +1,138 @@
+"""Fine-tuning a fitted tanh MLP on a smooth surrogate of the lost range of motion.
+
+After calibration (paper §V-A) the model loses the free configurations whose prediction is at or
+below the offset, the largest prediction over the colliding set. A squared-error fit does not aim
+at that number; this module minimises it directly, kept smooth so L-BFGS can follow its gradient:
+
+    J(θ) = mean_i w_i (f_i − t_i)²  +  λ · (1 / N_free) Σ_{j free, d_j < band} σ((τ − f_j) / s)
+    τ    = T · log Σ_{c colliding} exp(f_c / T)          (soft maximum ≥ max_c f_c)
+
+t = the clipped training target, w = the surface weights, σ the logistic function. The first term
+keeps f a faithful distance (the controller uses its value and gradient); the second counts, softly
+(width ``s`` rad), the free samples the calibration shift would swallow. Measured on the Solo12 2-D
+shoulder: [4,8,1] 2.3 % → 0.94 %, [4,20,1] 1.9 % → 0.68 % lost range at zero grid false negatives
+(``benchmarks/approximator_probe.md``). The calibration afterwards is unchanged — the tuning only
+moves the fit, it proves nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.optimize import minimize
+from scipy.special import expit, logsumexp
+
+from hybrid_collision.errors import InputError
+
+
+@dataclass(frozen=True)
+class LostRangeTuning:
+    """Settings of :func:`tune_lost_range` (radians for the joint-space distance)."""
+
+    iterations: int = 2000  # L-BFGS iterations (0 = no tuning)
+    weight: float = 1.0  # λ: weight of the lost-range term against the squared error
+    softness: float = 0.005  # s: width of the logistic step counting a free sample as lost
+    temperature: float = 0.002  # T: of the soft maximum over the colliding samples
+    band: float = 0.1  # free samples with d < band enter the lost-range term (the rest are far above τ)
+
+    def __post_init__(self) -> None:
+        if self.iterations < 0 or not (self.weight >= 0 and self.softness > 0 and self.temperature > 0
+                                       and self.band > 0):
+            raise InputError(
+                "lost-range tuning needs iterations ≥ 0, weight ≥ 0, softness > 0, temperature > 0, band > 0; "
+                f"got {self}"
+            )
+
+
+def _pack(weights: list[np.ndarray], biases: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate([np.concatenate([w.ravel(), b.ravel()]) for w, b in zip(weights, biases)])
+
+
+def _unpack(theta: np.ndarray, shapes: list[tuple[int, int]]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    weights, biases, i = [], [], 0
+    for n_in, n_out in shapes:
+        weights.append(theta[i : i + n_in * n_out].reshape(n_in, n_out).copy())
+        i += n_in * n_out
+        biases.append(theta[i : i + n_out].copy())
+        i += n_out
+    return weights, biases
+
+
+def surrogate_objective(
+    theta: np.ndarray,
+    shapes: list[tuple[int, int]],
+    x: np.ndarray,
+    target: np.ndarray,
+    sample_weight: np.ndarray,
+    colliding: np.ndarray,
+    near: np.ndarray,
+    settings: LostRangeTuning,
+) -> tuple[float, np.ndarray, float]:
+    """J(θ), ∂J/∂θ and the soft lost fraction (module doc) of the MLP with flat parameters θ.
+
+    ``colliding``: the samples with d ≤ 0; ``near``: the free samples in the band.
+    """
+    weights, biases = _unpack(theta, shapes)
+    acts = [x]
+    h = x
+    for w, b in zip(weights[:-1], biases[:-1]):
+        h = np.tanh(h @ w + b)
+        acts.append(h)
+    f = (h @ weights[-1] + biases[-1])[:, 0]
+    n = len(f)
+    resid = f - target
+    loss = float(np.sum(sample_weight * resid * resid) / n)
+    g_f = 2.0 * sample_weight * resid / n
+
+    n_free = max(int(np.count_nonzero(~colliding)), 1)
+    f_coll = f[colliding]
+    tau = settings.temperature * logsumexp(f_coll / settings.temperature)
+    step = expit((tau - f[near]) / settings.softness)
+    lost = float(step.sum() / n_free)
+    d_step = settings.weight * step * (1.0 - step) / (n_free * settings.softness)
+    g_f[near] -= d_step
+    g_f[colliding] += d_step.sum() * np.exp((f_coll - tau) / settings.temperature)
+    loss += settings.weight * lost
+
+    grads: list[np.ndarray] = []
+    g = g_f[:, None]
+    for layer in range(len(weights) - 1, -1, -1):
+        grads.append(g.sum(axis=0))
+        grads.append((acts[layer].T @ g).ravel())
+        if layer:
+            g = (g @ weights[layer].T) * (1.0 - acts[layer] ** 2)
+    return loss, np.concatenate(grads[::-1]), lost
+
+
+def tune_lost_range(
+    weights: list[np.ndarray],
+    biases: list[np.ndarray],
+    x: np.ndarray,
+    target: np.ndarray,
+    d: np.ndarray,
+    sample_weight: np.ndarray | None,
+    settings: LostRangeTuning,
+    callback: Callable[[], None] | None = None,
+) -> tuple[list[np.ndarray], list[np.ndarray], int]:
+    """L-BFGS on J from the fitted weights (features ``x``, clipped ``target``, signed distances ``d``).
+
+    Returns the tuned weights, biases and the iterations run (0 without both labels in ``d``).
+    """
+    colliding = d <= 0.0
+    near = ~colliding & (d < settings.band)
+    if settings.iterations == 0 or colliding.all() or not near.any():
+        return weights, biases, 0
+    shapes = [w.shape for w in weights]
+    sw = np.ones(len(target)) if sample_weight is None else sample_weight / sample_weight.mean()
+    res = minimize(
+        lambda th: surrogate_objective(th, shapes, x, target, sw, colliding, near, settings)[:2],
+        _pack(weights, biases),
+        jac=True,
+        method="L-BFGS-B",
+        options={"maxiter": settings.iterations, "gtol": 1e-12, "ftol": 1e-15},
+        callback=None if callback is None else (lambda _: callback()),
+    )
+    tuned_w, tuned_b = _unpack(res.x, shapes)
+    return tuned_w, tuned_b, int(res.nit)

@@ -1,0 +1,58 @@
+"""Lost-range tuning of the MLP: exact gradient of the surrogate, and it lowers the lost range."""
+
+import numpy as np
+import pytest
+
+from hybrid_collision.approximators import MLPApproximator, calibrate_offset
+from hybrid_collision.approximators import synthetic as syn
+from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective
+from hybrid_collision.errors import InputError
+
+
+@pytest.mark.parametrize("sizes", [(4, 6, 1), (4, 5, 3, 1)])
+def test_surrogate_gradient_matches_central_differences(sizes):
+    rng = np.random.default_rng(0)
+    shapes = list(zip(sizes[:-1], sizes[1:]))
+    theta = _pack([rng.normal(0, 0.7, s) for s in shapes], [rng.normal(0, 0.3, s[1]) for s in shapes])
+    x = rng.normal(size=(300, sizes[0]))
+    d = rng.uniform(-0.2, 0.2, 300)
+    target = np.clip(d, -0.1, 0.15)
+    w = rng.uniform(0.5, 2.0, 300)
+    settings = LostRangeTuning(weight=2.0, softness=0.05, temperature=0.02, band=0.1)
+    colliding, near = d <= 0, (d > 0) & (d < 0.1)
+    _, grad, _ = surrogate_objective(theta, shapes, x, target, w, colliding, near, settings)
+    h = 1e-6
+    for i in rng.choice(theta.size, 25, replace=False):
+        e = np.zeros_like(theta)
+        e[i] = h
+        up = surrogate_objective(theta + e, shapes, x, target, w, colliding, near, settings)[0]
+        down = surrogate_objective(theta - e, shapes, x, target, w, colliding, near, settings)[0]
+        assert grad[i] == pytest.approx((up - down) / (2 * h), rel=1e-5, abs=1e-9)
+
+
+def _lost_range(approx, data, grid_q, grid_coll):
+    calibrate_offset(approx, data.calibration_points, margin="none")
+    pred = approx.predict(grid_q)
+    return 100.0 * np.mean(pred[~grid_coll] <= 0.0), int(np.count_nonzero(grid_coll & (pred > 0)))
+
+
+def test_tuning_lowers_the_lost_range_on_a_known_answer_problem():
+    field = syn.solo_like_2d()
+    data = syn.sample_dataset(field, 4000, 800, seed=0)
+    grid_q = syn.grid(150, 2)
+    grid_coll = field.in_collision(grid_q)
+    options = dict(max_iter=600, seed=0)
+    plain = MLPApproximator((8,), tune_iter=0, **options).fit(data.q, data.d)
+    tuned = MLPApproximator((8,), tune_iter=600, **options).fit(data.q, data.d)
+    lost_plain, _ = _lost_range(plain, data, grid_q, grid_coll)
+    lost_tuned, _ = _lost_range(tuned, data, grid_q, grid_coll)
+    assert lost_tuned < 0.8 * lost_plain, (lost_plain, lost_tuned)
+    # the fit stays a distance: near the surface it follows dS
+    near = np.abs(data.d) < 0.2
+    assert np.sqrt(np.mean((tuned.predict_raw(data.q[near]) - data.d[near]) ** 2)) < 0.05
+
+
+def test_bad_tuning_settings_are_refused():
+    for bad in ({"tune_iter": -1}, {"tune_softness": 0.0}, {"tune_temperature": -1.0}, {"tune_band": 0.0}):
+        with pytest.raises(InputError, match="lost-range tuning"):
+            MLPApproximator((4,), **bad)
