@@ -56,3 +56,30 @@ def test_bad_tuning_settings_are_refused():
     for bad in ({"tune_iter": -1}, {"tune_softness": 0.0}, {"tune_temperature": -1.0}, {"tune_band": 0.0}):
         with pytest.raises(InputError, match="lost-range tuning"):
             MLPApproximator((4,), **bad)
+
+
+def test_subsampling_drops_only_saturated_samples_and_keeps_their_weight():
+    from hybrid_collision.approximators.training import subsample_saturated
+
+    d = np.random.default_rng(1).uniform(-1.0, 1.5, 10_000)
+    t = np.clip(d, -0.3, 0.5)
+    w = 1.0 / (0.05 + np.abs(d))
+    rows, w_kept = subsample_saturated(t, (-0.3, 0.5), w, 5000, seed=0)
+    near = (t > -0.3) & (t < 0.5)
+    assert len(rows) == 5000 and near[rows].sum() == near.sum()
+    assert w_kept.sum() == pytest.approx(w.sum())
+    np.testing.assert_array_equal(w_kept[near[rows]], w[rows][near[rows]])
+    again, _ = subsample_saturated(t, (-0.3, 0.5), w, 5000, seed=0)
+    np.testing.assert_array_equal(rows, again)
+    everything, _ = subsample_saturated(t, (-0.3, 0.5), w, 20_000, seed=0)
+    assert len(everything) == 10_000
+
+
+def test_mlp_with_max_samples_trains_on_the_subset():
+    field = syn.blobs_2d()
+    data = syn.sample_dataset(field, 3000, 300, seed=0)
+    a = MLPApproximator((4,), max_iter=50, tune_iter=20, max_samples=1500, seed=0).fit(data.q, data.d)
+    b = MLPApproximator((4,), max_iter=50, tune_iter=20, seed=0).fit(data.q, data.d)
+    assert not np.array_equal(a.weights_[0], b.weights_[0])
+    with pytest.raises(InputError, match="max_samples"):
+        MLPApproximator((4,), max_samples=0)

@@ -118,8 +118,8 @@ QUICK_SIZES: dict[str, Sizes] = {
 
 #: ``--quick``: shorter MLP training on the 3-D pairs (per pair, merged over the row options).
 QUICK_OPTIONS: dict[str, dict[str, dict]] = {
-    "solo12_3d": {"mlp": {"max_iter": 600, "refine_rounds": 3, "refine_iter": 150}},
-    "talos": {"mlp": {"max_iter": 800, "refine_rounds": 4, "refine_iter": 200}},
+    "solo12_3d": {"mlp": {"max_iter": 600, "tune_iter": 600}},
+    "talos": {"mlp": {"max_iter": 800, "tune_iter": 800}},
 }
 
 #: ``--quick``: rows (``pair`` or ``pair:method``) whose offset is found by the calibration search

@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 
 from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
-from hybrid_collision.approximators.training import surface_weights
+from hybrid_collision.approximators.training import subsample_saturated, surface_weights
 from hybrid_collision.errors import InputError, ModelFileError
 
 SELECTIONS = ("conservative", "rmse")
@@ -100,6 +100,10 @@ class MLPApproximator(Approximator):
     refine_mode, refine_factor: ``"additive"`` (default) adds (factor − 1) × the initial weight
         per round a sample is marked; ``"multiplicative"`` multiplies its weight by the factor
         (more aggressive, distorts dS more).
+    max_samples: train on at most this many samples (None = all): beyond it, a seeded share of the
+        samples whose target the clip saturates is dropped and the kept ones reweighted
+        (:func:`~hybrid_collision.approximators.training.subsample_saturated`) — for the 10⁶-sample
+        3-D datasets, whose far field costs most of the L-BFGS time and decides nothing.
     chunk: L-BFGS iterations per warm-started ``MLPRegressor.fit`` call.
     progress: show a tqdm bar on stderr.
 
@@ -136,6 +140,7 @@ class MLPApproximator(Approximator):
         refine_factor: float = 3.0,
         refine_iter: int | None = None,
         refine_mode: str = "additive",
+        max_samples: int | None = None,
         chunk: int = 500,
         progress: bool = False,
     ):
@@ -166,6 +171,9 @@ class MLPApproximator(Approximator):
         if self.refine_mode not in ("multiplicative", "additive"):
             raise InputError(f"refine_mode must be 'multiplicative' or 'additive', got {refine_mode!r}")
         self.chunk = int(chunk)
+        self.max_samples = None if max_samples is None else int(max_samples)
+        if self.max_samples is not None and self.max_samples < 1:
+            raise InputError(f"max_samples must be a positive count or None, got {max_samples!r}")
         self.progress = bool(progress)
         if self.alpha < 0 or self.max_iter < 1 or self.tol <= 0 or self.n_restarts < 1 or self.chunk < 1:
             raise InputError("need alpha ≥ 0, max_iter ≥ 1, tol > 0, n_restarts ≥ 1, chunk ≥ 1")
@@ -216,6 +224,10 @@ class MLPApproximator(Approximator):
                 f"architecture starts with {n_in} inputs but these joints give {fm.n_features} features "
                 f"(2 per periodic joint, 1 per bounded joint)"
             )
+        if self.max_samples is not None:
+            rows, sample_weight = subsample_saturated(self.target(d), self.clip, sample_weight, self.max_samples,
+                                                      self.seed)
+            q, d = q[rows], d[rows]
         x = fm.transform(q)
         t = self.target(d)
         mu, sigma = (float(t.mean()), float(t.std())) if self.standardize else (0.0, 1.0)
