@@ -31,7 +31,8 @@ from hybrid_collision.approximators import synthetic as syn
 MARGINS = ("none", "tangent", "search")
 
 RECIPES = {
-    "default": {"library_defaults": True},  # MLPApproximator's defaults (= add-clip5)
+    "default": {"library_defaults": True},  # MLPApproximator's defaults (clip + weights + lost-range tuning)
+    "untuned": {"library_defaults": True, "tune_iter": 0},  # the same without the tuning
     "default-restarts": {"library_defaults": True, "n_restarts": 4},
     "plain": {},
     "w": {"weights": 0.05},
@@ -82,7 +83,7 @@ RECIPES = {
                    "refine_factor": 3.0},
 }
 MLP_KEYS = ("clip", "max_iter", "n_restarts", "refine_rounds", "refine_factor", "refine_margin", "refine_mode",
-            "refine_iter")
+            "refine_iter", "tune_iter", "tune_weight", "tune_softness", "tune_temperature", "tune_band")
 
 
 @dataclass
@@ -157,7 +158,7 @@ def run(prob: Problem, hidden, name, recipe, seed) -> dict:
     if recipe.get("library_defaults"):
         params = {k: v for k, v in recipe.items() if k in MLP_KEYS}
     else:  # recipes are written relative to the paper's plain squared-error fit
-        params = {"clip": None, "surface_weight": None, "refine_rounds": 0, "max_iter": 3000,
+        params = {"clip": None, "surface_weight": None, "refine_rounds": 0, "tune_iter": 0, "max_iter": 3000,
                   "refine_mode": "multiplicative", "refine_factor": 2.0, "refine_iter": 1000}
         params.update({k: v for k, v in recipe.items() if k in MLP_KEYS})
         if "weights" in recipe:
