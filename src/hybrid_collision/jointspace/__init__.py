@@ -1,7 +1,8 @@
 """Joint-space ground truth for close pairs (paper §III-A/B, eq. 4–7).
 
 ``JointSpacePair`` (bodies, joints qR, box, rest pose) → ``CollisionOracle`` (exact coal mesh
-collision, batched, process-parallel) → ``sample_surface`` (bisection, eq. 4) →
+collision, batched, process-parallel) → ``sample_faces`` (the faces of bounded boxes, where contact
+at a joint limit can be a sliver) and ``sample_surface`` (bisection, eq. 4) →
 ``SurfaceDistance`` (dS, witness, JS: eq. 5–7) → ``sample_dataset`` / ``save_dataset`` /
 ``load_dataset`` (one versioned .npz).
 """
@@ -19,7 +20,16 @@ from hybrid_collision.jointspace.grid import JointSpaceGrid, grid_axes, grid_poi
 from hybrid_collision.jointspace.oracle import CollisionOracle
 from hybrid_collision.jointspace.pair import JointSpacePair
 from hybrid_collision.jointspace.presets import solo12_shoulder, talos_left_shoulder
-from hybrid_collision.jointspace.sampling import SurfaceSample, bisect, sample_surface, surface_components
+from hybrid_collision.jointspace.sampling import (
+    FaceSample,
+    SurfaceSample,
+    bisect,
+    box_faces,
+    face_budget,
+    sample_faces,
+    sample_surface,
+    surface_components,
+)
 from hybrid_collision.jointspace.signed_distance import SignedDistance, SurfaceDistance, surface_normals
 from hybrid_collision.jointspace.symmetry import LEG_SIGNS, SymmetryCheck, symmetry_agreement
 
@@ -27,6 +37,7 @@ __all__ = [
     "FORMAT_VERSION",
     "LEG_SIGNS",
     "CollisionOracle",
+    "FaceSample",
     "JointBox",
     "JointSpaceDataset",
     "JointSpaceGrid",
@@ -36,11 +47,14 @@ __all__ = [
     "SurfaceSample",
     "SymmetryCheck",
     "bisect",
+    "box_faces",
+    "face_budget",
     "grid_axes",
     "grid_points",
     "label_grid",
     "load_dataset",
     "sample_dataset",
+    "sample_faces",
     "sample_surface",
     "save_dataset",
     "solo12_shoulder",
