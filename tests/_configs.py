@@ -20,7 +20,7 @@ def small_config(name: str = "solo12", *, n_random=3000, n_surface=600, grid=40,
         if legs is not None and leg not in legs:
             continue
         pair.update(n_random=n_random, n_surface=n_surface, grid=grid)
-        pair["approximator"] = {"method": "mlp", "hidden": list(hidden), "max_iter": max_iter, "refine_rounds": 0}
+        pair["approximator"] = {"method": "mlp", "hidden": list(hidden), "max_iter": max_iter, "refine_rounds": 0, "tune_iter": 200}
         if mirror and name.startswith("solo12") and leg != "FL":
             k = len(pair["joints"])
             pair["mirror_of"] = "base_link:" + "+".join(b.replace(leg, "FL") for b in pair["bodies_b"])

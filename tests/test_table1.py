@@ -15,7 +15,7 @@ from hybrid_collision.table1 import ROWS, run_table1, train_file
 DESIGN_KEYS = {"pair", "dims", "method", "architecture", "n_params", "rmse", "false_negatives",
                "lost_range_pct", "us_per_call", "paper_lost_range_pct"}
 TINY_SIZES = {"solo12_2d": (2500, 500, 40), "solo12_3d": (3000, 600, 14), "talos": (2500, 500, 12)}
-TINY_OPTIONS = {"mlp": {"max_iter": 120, "refine_rounds": 2, "refine_iter": 40}, "svr": {"n_train": 600}}
+TINY_OPTIONS = {"mlp": {"max_iter": 120, "tune_iter": 80}, "svr": {"n_train": 600}}
 
 
 @pytest.fixture(scope="module")

@@ -22,8 +22,8 @@ from hybrid_collision.config import CollisionConfig, load_config
 
 #: Dataset sizes of the quick demo (per joint-space pair): about a fifth of the built-in ones.
 QUICK_SIZES = {"n_random": 6000, "n_surface": 1500, "grid": 100}
-#: Training of the quick demo: fewer boundary-reweighting rounds (and no calibration search).
-QUICK_TRAINING = {"refine_rounds": 4}
+#: Training of the quick demo: half the lost-range tuning iterations (and no calibration search).
+QUICK_TRAINING = {"tune_iter": 1000}
 
 
 def _say(message: str) -> None:
