@@ -102,8 +102,9 @@ class MLPApproximator(Approximator):
         (more aggressive, distorts dS more).
     max_samples: train on at most this many samples (None = all): beyond it, a seeded share of the
         samples whose target the clip saturates is dropped and the kept ones reweighted
-        (:func:`~hybrid_collision.approximators.training.subsample_saturated`) — for the 10⁶-sample
-        3-D datasets, whose far field costs most of the L-BFGS time and decides nothing.
+        (:func:`~hybrid_collision.approximators.training.subsample_saturated`). The far field costs
+        L-BFGS time and dilutes the surface emphasis: on the paper-size 2-D set (100k + 5k) 50 000
+        gives 0.90 % lost range for [4,8,1] against 1.02 % with every sample, in half the time.
     chunk: L-BFGS iterations per warm-started ``MLPRegressor.fit`` call.
     progress: show a tqdm bar on stderr.
 
@@ -140,7 +141,7 @@ class MLPApproximator(Approximator):
         refine_factor: float = 3.0,
         refine_iter: int | None = None,
         refine_mode: str = "additive",
-        max_samples: int | None = None,
+        max_samples: int | None = 50_000,
         chunk: int = 500,
         progress: bool = False,
     ):
