@@ -398,3 +398,12 @@ def test_cost_estimates_are_consistent(fitted):
     assert small.n_flops > 2 * small.n_params
     assert fitted["svr"].n_flops > fitted["svr"].n_support_ * 20
     assert fitted["fourier-2d"].n_flops > 40 * 20
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_predict_and_gradient_in_one_call(fitted, name):
+    approx = fitted[name]
+    q = _points(approx, n=30, seed=4).reshape(5, 6, -1)
+    d, g = approx.predict_and_gradient(q)
+    np.testing.assert_array_equal(d, approx.predict(q))
+    np.testing.assert_array_equal(g, approx.gradient(q))

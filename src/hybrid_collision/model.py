@@ -119,10 +119,12 @@ class HybridCollisionModel:
             parts_j.append(caps.jacobians)
         for pair in self.learned_pairs:
             q_r = q[..., pair.indices] * pair.signs
-            d = pair.approximator.predict(q_r)
             row = np.zeros(batch + (self.nq,))
             if jacobians:
-                row[..., pair.indices] = pair.approximator.gradient(q_r) * pair.signs
+                d, grad = pair.approximator.predict_and_gradient(q_r)
+                row[..., pair.indices] = grad * pair.signs
+            else:
+                d = pair.approximator.predict(q_r)
             parts_d.append(np.asarray(d)[..., None])
             parts_j.append(row[..., None, :])
         return CollisionResult(

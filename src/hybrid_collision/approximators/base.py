@@ -174,6 +174,16 @@ class Approximator(ABC):
         flat, batch = self._check_q(q)
         return self._grad(flat).reshape(batch + (flat.shape[1],))
 
+    def _raw_and_grad(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(_raw(q), _grad(q))``; approximators that share work between the two override it."""
+        return self._raw(q), self._grad(q)
+
+    def predict_and_gradient(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """``(predict(q), gradient(q))`` in one call (one input check, shared work), (..., k) → (...), (..., k)."""
+        flat, batch = self._check_q(q)
+        raw, grad = self._raw_and_grad(flat)
+        return (raw - self.offset).reshape(batch), grad.reshape(batch + (flat.shape[1],))
+
     def _casadi_column(self, q_sym):
         k = self._require_fitted().n_dims
         if not isinstance(q_sym, (casadi.SX, casadi.MX, casadi.DM)):

@@ -347,12 +347,15 @@ class MLPApproximator(Approximator):
     def _raw(self, q):
         return self._forward(self.features_.transform(q), self.weights_, self.biases_)[0]
 
-    def _grad(self, q):
-        _, acts = self._forward(self.features_.transform(q), self.weights_, self.biases_)
+    def _raw_and_grad(self, q):
+        out, acts = self._forward(self.features_.transform(q), self.weights_, self.biases_)
         g = np.broadcast_to(self.weights_[-1][:, 0], acts[-1].shape)
         for w, h in zip(self.weights_[-2::-1], acts[::-1]):
             g = (g * (1.0 - h * h)) @ w.T
-        return self.features_.chain(q, g)
+        return out, self.features_.chain(q, g)
+
+    def _grad(self, q):
+        return self._raw_and_grad(q)[1]
 
     def _casadi_layers(self, q_col):
         h = self.features_.to_casadi(q_col)
