@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from hybrid_collision.approximators import calibrate_offset
+from hybrid_collision.approximators import calibrate_offset, load_approximator
 from hybrid_collision.approximators.calibration import CalibrationSettings
 from hybrid_collision.cli import main
 from hybrid_collision.errors import ConfigError
@@ -160,3 +160,19 @@ def test_table1_cli_pairs(capsys):
     assert stop.value.code == 0
     out = capsys.readouterr().out
     assert "--pairs" in out and "--no-search" in out and "solo12_2d" in out
+
+
+def test_train_cli_mlp_tuning_flags(shoulder, tmp_path, capsys):
+    _, ds = shoulder
+    ds.save(tmp_path / "ds.npz")
+    base = ["train", str(tmp_path / "ds.npz"), "--method", "mlp", "--hidden", "4", "--max-iter", "40", "--no-search",
+            "--json"]
+    assert main(base + ["-o", str(tmp_path / "plain.npz"), "--tune-iter", "0"]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert main(base + ["-o", str(tmp_path / "tuned.npz"), "--tune-iter", "30", "--max-samples", "1000"]) == 0
+    tuned = json.loads(capsys.readouterr().out)
+    assert plain["offset"] != tuned["offset"]
+    a, b = load_approximator(tmp_path / "plain.npz"), load_approximator(tmp_path / "tuned.npz")
+    assert (a.tune_iter, b.tune_iter, b.max_samples) == (0, 30, 1000)
+    assert main(base + ["-o", str(tmp_path / "bad.npz"), "--tune-iter", "-1"]) == 2
+    assert "lost-range tuning" in capsys.readouterr().err

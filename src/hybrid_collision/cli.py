@@ -273,8 +273,9 @@ def _train_options(args) -> dict:
             options["architecture"] = args.architecture
         elif args.hidden:
             options["hidden"] = args.hidden
-        if args.max_iter is not None:
-            options["max_iter"] = args.max_iter
+        for key in ("max_iter", "tune_iter", "n_restarts", "max_samples"):
+            if getattr(args, key) is not None:
+                options[key] = getattr(args, key)
     elif args.method == "svr":
         if args.n_support is not None:
             options["n_support"] = args.n_support
@@ -434,7 +435,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="approximator file to write (.npz)")
     p.add_argument("--hidden", type=int, nargs="+", metavar="N", help="mlp: hidden layer widths, e.g. 48 18")
     p.add_argument("--architecture", metavar="ARCH", help="mlp: the paper's notation, e.g. [4,8,1]")
-    p.add_argument("--max-iter", type=int, help="mlp: L-BFGS iterations")
+    p.add_argument("--max-iter", type=int, help="mlp: L-BFGS iterations of the squared-error fit")
+    p.add_argument("--tune-iter", type=int,
+                   help="mlp: L-BFGS iterations of the lost-range tuning after the fit (default 2000; 0 = off)")
+    p.add_argument("--n-restarts", type=int, help="mlp: independent initialisations, best by lost-range proxy")
+    p.add_argument("--max-samples", type=int,
+                   help="mlp: train on at most this many samples, dropping far-field ones (default 50000)")
     p.add_argument("--n-support", type=int, help="svr: target number of support vectors (e.g. 313, 47)")
     p.add_argument("--C", type=float, help="svr: regularisation")
     p.add_argument("--epsilon", type=float, help="svr: tube width")
