@@ -49,6 +49,6 @@ def subsample_saturated(
     keep_sat = np.sort(np.random.default_rng(seed).choice(sat, size=min(n_keep, len(sat)), replace=False))
     rows = np.sort(np.concatenate([np.flatnonzero(~saturated), keep_sat]))
     w_out = w[rows].copy()
-    if len(keep_sat):
-        w_out[np.isin(rows, keep_sat)] *= w[sat].sum() / w[keep_sat].sum()
+    if len(keep_sat):  # the saturated rows kept are exactly keep_sat
+        w_out[saturated[rows]] *= w[sat].sum() / w[keep_sat].sum()
     return rows, w_out
