@@ -176,3 +176,17 @@ def test_train_cli_mlp_tuning_flags(shoulder, tmp_path, capsys):
     assert (a.tune_iter, b.tune_iter, b.max_samples) == (0, 30, 1000)
     assert main(base + ["-o", str(tmp_path / "bad.npz"), "--tune-iter", "-1"]) == 2
     assert "lost-range tuning" in capsys.readouterr().err
+
+
+def test_row_options_layering():
+    """A row's options: its own, then the mode's per-pair training budget, then the caller's."""
+    from hybrid_collision.table1 import FULL_OPTIONS, QUICK_OPTIONS, ROWS, _row_options
+
+    row = next(r for r in ROWS if r.pair == "solo12_3d" and r.options.get("hidden") == [48, 18])
+    full = _row_options(row, False, None)
+    assert full == {"hidden": [48, 18], **FULL_OPTIONS["solo12_3d"]["mlp"]}
+    assert _row_options(row, True, None) == {"hidden": [48, 18], **QUICK_OPTIONS["solo12_3d"]["mlp"]}
+    mine = _row_options(row, False, {"mlp": {"max_iter": 7, "hidden": [5]}, "svr": {"C": 1.0}})
+    assert mine["max_iter"] == 7 and mine["hidden"] == [5] and "C" not in mine
+    two_d = next(r for r in ROWS if r.pair == "solo12_2d" and r.method == "mlp")
+    assert _row_options(two_d, False, None) == dict(two_d.options)

@@ -122,6 +122,13 @@ QUICK_OPTIONS: dict[str, dict[str, dict]] = {
     "talos": {"mlp": {"max_iter": 800, "tune_iter": 800}},
 }
 
+#: Full mode: the 3-D Solo12 rows train 2000 + 1500 L-BFGS iterations on at most 150 000 samples
+#: (every near-surface sample is kept): the recipe measured at the paper's sizes
+#: (benchmarks/approximator_probe.md), ~1.3 h for both rows on 2 cores instead of ~13 h.
+FULL_OPTIONS: dict[str, dict[str, dict]] = {
+    "solo12_3d": {"mlp": {"max_iter": 2000, "tune_iter": 1500, "max_samples": 150_000}},
+}
+
 #: ``--quick``: rows (``pair`` or ``pair:method``) whose offset is found by the calibration search
 #: with the exact oracle; the others get the oracle-free tangent bound. The search costs ~10⁵
 #: collision checks on the 2-D surface (10–60 s) and ~10⁶ on a 3-D one (~6 min).
@@ -282,8 +289,7 @@ def _sizes(quick: bool, sizes: dict | None) -> dict[str, Sizes]:
 
 def _row_options(spec: RowSpec, quick: bool, options: dict | None) -> dict:
     opts = dict(spec.options)
-    if quick:
-        opts.update(QUICK_OPTIONS.get(spec.pair, {}).get(spec.method, {}))
+    opts.update((QUICK_OPTIONS if quick else FULL_OPTIONS).get(spec.pair, {}).get(spec.method, {}))
     opts.update((options or {}).get(spec.method, {}))
     return opts
 
