@@ -1,0 +1,104 @@
+"""Sweep the lost-range tuning's settings from one shared scikit-learn fit.
+
+The squared-error fit is the slow, seed-dependent part; the tuning and the search calibration
+after it are cheap in 2-D. This script fits once per (dataset, hidden, seed) — cached in
+``--cache-dir`` — then, for every variant, runs only :func:`tune_lost_range` and the search
+calibration, and prints one JSON line: lost range and false negatives on the dataset's grid,
+offset (search) and plain shift, RMSE in the |dS| ≤ 0.3 band, seconds.
+
+    .venv/bin/python benchmarks/tuning_sweep.py ds.npz --hidden 20 --seed 0 \\
+        '{"label": "default"}' '{"label": "T0.5m", "temperature": 0.0005}'
+
+A variant is a JSON object of :class:`LostRangeTuning` fields, plus ``"label"`` and optionally
+``"stages"``: a list of overrides run one after the other from the previous stage's weights.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from hybrid_collision.approximators import MLPApproximator
+from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
+from hybrid_collision.approximators.pipeline import _box_periodic, calibrate_on_dataset, grid_metrics
+from hybrid_collision.approximators.training import subsample_saturated, surface_weights
+from hybrid_collision.jointspace.dataset import load_dataset
+from hybrid_collision.learning import dataset_oracle
+
+
+def base_fit(ds, hidden: tuple[int, ...], seed: int, max_iter: int, cache: Path) -> MLPApproximator:
+    """The untuned fit (the library's recipe with ``tune_iter=0``), cached as plain arrays."""
+    box, periodic = _box_periodic(ds)
+    approx = MLPApproximator(hidden, box=box, periodic=periodic, seed=seed, tune_iter=0, max_iter=max_iter)
+    if cache.exists():
+        with np.load(cache, allow_pickle=False) as z:
+            approx._setup_features(ds.q.shape[1])
+            n = sum(1 for k in z.files if k.startswith("W"))
+            approx.weights_ = [z[f"W{i}"] for i in range(n)]
+            approx.biases_ = [z[f"b{i}"] for i in range(n)]
+        return approx
+    t = time.perf_counter()
+    approx.fit(ds.q, ds.d)
+    print(json.dumps({"base_fit_s": round(time.perf_counter() - t, 1)}), flush=True)
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(cache, **{f"W{i}": w for i, w in enumerate(approx.weights_)},
+             **{f"b{i}": b for i, b in enumerate(approx.biases_)})
+    return approx
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dataset")
+    ap.add_argument("variants", nargs="+", help="JSON objects of LostRangeTuning fields (+ label, stages)")
+    ap.add_argument("--hidden", default="8", help="hidden widths, e.g. 20 or 48,18")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--max-iter", type=int, default=3000, help="iterations of the base fit")
+    ap.add_argument("--cache-dir", default="out/tuning_sweep")
+    args = ap.parse_args()
+
+    ds = load_dataset(args.dataset)
+    if ds.grid is None:
+        raise SystemExit(f"{args.dataset} has no grid; sample it with --grid")
+    hidden = tuple(int(h) for h in args.hidden.split(","))
+    cache = Path(args.cache_dir) / f"{Path(args.dataset).stem}_{args.hidden}_s{args.seed}_it{args.max_iter}.npz"
+    base = base_fit(ds, hidden, args.seed, args.max_iter, cache)
+    oracle = dataset_oracle(ds)
+    q, d = np.asarray(ds.q, dtype=np.float64), np.asarray(ds.d, dtype=np.float64)
+    weights = None if base.surface_weight is None else surface_weights(d, base.surface_weight)
+    if base.max_samples is not None:  # the rows MLPApproximator.fit tunes on
+        rows, weights = subsample_saturated(base.target(d), base.clip, weights, base.max_samples, base.seed)
+        q, d = q[rows], d[rows]
+    x, target = base.features_.transform(q), base.target(d)
+
+    for spec in args.variants:
+        variant = json.loads(spec)
+        label = variant.pop("label", spec)
+        stages = variant.pop("stages", [{}])
+        approx = copy.deepcopy(base)
+        t = time.perf_counter()
+        w, b, n_iter = approx.weights_, approx.biases_, 0
+        with threadpool_limits(1):
+            for stage in stages:
+                w, b, n = tune_lost_range(w, b, x, target, d, weights, LostRangeTuning(**{**variant, **stage}))
+                n_iter += n
+        approx.weights_, approx.biases_ = w, b
+        tune_s = time.perf_counter() - t
+        t = time.perf_counter()
+        cal, _ = calibrate_on_dataset(approx, ds, oracle=oracle, seed=args.seed)
+        m = grid_metrics(approx, ds.grid)
+        print(json.dumps({
+            "label": label, "lost_range_pct": round(m.lost_range_pct, 3), "false_negatives": m.false_negatives,
+            "offset": round(cal.offset, 4), "plain_shift": round(cal.base_offset, 4),
+            "rmse_near": round(m.rmse_near, 4), "tune_iterations": n_iter, "tune_s": round(tune_s, 1),
+            "calibration_s": round(time.perf_counter() - t, 1),
+        }), flush=True)
+
+
+if __name__ == "__main__":
+    main()
