@@ -52,6 +52,24 @@ def base_fit(ds, hidden: tuple[int, ...], seed: int, max_iter: int, cache: Path)
     return approx
 
 
+def parse_variant(spec: str) -> dict:
+    """One variant from its JSON text; an unknown key or bad JSON names the valid ones."""
+    fields = set(LostRangeTuning.__dataclass_fields__)
+    try:
+        variant = json.loads(spec)
+    except json.JSONDecodeError as exc:
+        raise SystemExit(f"variant {spec!r} is not JSON ({exc}); write e.g. '{{\"temperature\": 0.0005}}'") from None
+    if not isinstance(variant, dict):
+        raise SystemExit(f"variant {spec!r} must be a JSON object of {sorted(fields)}, label, stages")
+    stages = variant.get("stages", [{}])
+    for part in [variant, *stages]:
+        unknown = set(part) - fields - {"label", "stages"}
+        if unknown:
+            raise SystemExit(f"variant {spec!r}: unknown key(s) {sorted(unknown)}; valid: {sorted(fields)}, label, stages")
+        LostRangeTuning(**{k: v for k, v in {**variant, **part}.items() if k in fields})  # bad values: InputError
+    return variant
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset")
@@ -61,6 +79,7 @@ def main() -> None:
     ap.add_argument("--max-iter", type=int, default=3000, help="iterations of the base fit")
     ap.add_argument("--cache-dir", default="out/tuning_sweep")
     args = ap.parse_args()
+    variants = [parse_variant(spec) for spec in args.variants]
 
     ds = load_dataset(args.dataset)
     if ds.grid is None:
@@ -76,8 +95,7 @@ def main() -> None:
         q, d = q[rows], d[rows]
     x, target = base.features_.transform(q), base.target(d)
 
-    for spec in args.variants:
-        variant = json.loads(spec)
+    for spec, variant in zip(args.variants, variants):
         label = variant.pop("label", spec)
         stages = variant.pop("stages", [{}])
         approx = copy.deepcopy(base)
