@@ -27,7 +27,6 @@ from threadpoolctl import threadpool_limits
 from hybrid_collision.approximators import MLPApproximator
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
 from hybrid_collision.approximators.pipeline import _box_periodic, calibrate_on_dataset, grid_metrics
-from hybrid_collision.approximators.training import subsample_saturated, surface_weights
 from hybrid_collision.jointspace.dataset import load_dataset
 from hybrid_collision.learning import dataset_oracle
 
@@ -88,12 +87,7 @@ def main() -> None:
     cache = Path(args.cache_dir) / f"{Path(args.dataset).stem}_{args.hidden}_s{args.seed}_it{args.max_iter}.npz"
     base = base_fit(ds, hidden, args.seed, args.max_iter, cache)
     oracle = dataset_oracle(ds)
-    q, d = np.asarray(ds.q, dtype=np.float64), np.asarray(ds.d, dtype=np.float64)
-    weights = None if base.surface_weight is None else surface_weights(d, base.surface_weight)
-    if base.max_samples is not None:  # the rows MLPApproximator.fit tunes on
-        rows, weights = subsample_saturated(base.target(d), base.clip, weights, base.max_samples, base.seed)
-        q, d = q[rows], d[rows]
-    x, target = base.features_.transform(q), base.target(d)
+    x, target, d, weights = base.training_set(ds.q, ds.d)  # the rows MLPApproximator.fit tunes on
 
     for spec, variant in zip(args.variants, variants):
         label = variant.pop("label", spec)

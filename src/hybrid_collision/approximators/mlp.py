@@ -212,8 +212,9 @@ class MLPApproximator(Approximator):
         """The training target: ``d``, saturated by ``clip`` if set."""
         return clip_target(d, self.clip)
 
-    def fit(self, q, d, sample_weight=None) -> "MLPApproximator":
-        """Fit on configurations ``q`` (N, k) and signed distances ``d`` (N,)."""
+    def training_set(self, q, d, sample_weight=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """What :meth:`fit` trains on: (features, clipped target, dS, weights) of the kept rows
+        (``max_samples``), the weights defaulting to the surface weights. Sets up the feature map."""
         q, d, sample_weight = self._check_fit_data(q, d, sample_weight)
         if sample_weight is None and self.surface_weight is not None:
             sample_weight = surface_weights(d, self.surface_weight)
@@ -229,8 +230,12 @@ class MLPApproximator(Approximator):
             rows, sample_weight = subsample_saturated(self.target(d), self.clip, sample_weight, self.max_samples,
                                                       self.seed)
             q, d = q[rows], d[rows]
-        x = fm.transform(q)
-        t = self.target(d)
+        return fm.transform(q), self.target(d), d, sample_weight
+
+    def fit(self, q, d, sample_weight=None) -> "MLPApproximator":
+        """Fit on configurations ``q`` (N, k) and signed distances ``d`` (N,)."""
+        x, t, d, sample_weight = self.training_set(q, d, sample_weight)
+        fm = self.features_
         mu, sigma = (float(t.mean()), float(t.std())) if self.standardize else (0.0, 1.0)
         if sigma <= 0.0:
             sigma = 1.0
