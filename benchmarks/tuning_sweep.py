@@ -21,10 +21,9 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
 from threadpoolctl import threadpool_limits
 
-from hybrid_collision.approximators import MLPApproximator
+from hybrid_collision.approximators import MLPApproximator, load_approximator
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
 from hybrid_collision.approximators.pipeline import _box_periodic, calibrate_on_dataset, grid_metrics
 from hybrid_collision.jointspace.dataset import load_dataset
@@ -32,22 +31,16 @@ from hybrid_collision.learning import dataset_oracle
 
 
 def base_fit(ds, hidden: tuple[int, ...], seed: int, max_iter: int, cache: Path) -> MLPApproximator:
-    """The untuned fit (the library's recipe with ``tune_iter=0``), cached as plain arrays."""
+    """The untuned fit (the library's recipe with ``tune_iter=0``), cached as an approximator file."""
     box, periodic = _box_periodic(ds)
     approx = MLPApproximator(hidden, box=box, periodic=periodic, seed=seed, tune_iter=0, max_iter=max_iter)
     if cache.exists():
-        with np.load(cache, allow_pickle=False) as z:
-            approx._setup_features(ds.q.shape[1])
-            n = sum(1 for k in z.files if k.startswith("W"))
-            approx.weights_ = [z[f"W{i}"] for i in range(n)]
-            approx.biases_ = [z[f"b{i}"] for i in range(n)]
-        return approx
+        return load_approximator(cache, MLPApproximator)
     t = time.perf_counter()
     approx.fit(ds.q, ds.d)
     print(json.dumps({"base_fit_s": round(time.perf_counter() - t, 1)}), flush=True)
     cache.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(cache, **{f"W{i}": w for i, w in enumerate(approx.weights_)},
-             **{f"b{i}": b for i, b in enumerate(approx.biases_)})
+    approx.save(cache)
     return approx
 
 

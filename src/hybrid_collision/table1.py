@@ -124,7 +124,7 @@ QUICK_OPTIONS: dict[str, dict[str, dict]] = {
 
 #: Full mode: the 3-D Solo12 rows train 2000 + 1500 L-BFGS iterations on at most 150 000 samples
 #: (every near-surface sample is kept): the recipe measured at the paper's sizes
-#: (benchmarks/approximator_probe.md), ~1.3 h for both rows on 2 cores instead of ~13 h.
+#: (benchmarks/approximator_probe.md): 2647 s and 5404 s for the two rows side by side in the full run.
 FULL_OPTIONS: dict[str, dict[str, dict]] = {
     "solo12_3d": {"mlp": {"max_iter": 2000, "tune_iter": 1500, "max_samples": 150_000}},
 }
