@@ -4,15 +4,16 @@ After calibration (paper §V-A) the model loses the free configurations whose pr
 below the offset, the largest prediction over the colliding set. A squared-error fit does not aim
 at that number; this module minimises it directly, kept smooth so L-BFGS can follow its gradient:
 
-    J(θ) = mean_i w_i (f_i − t_i)²  +  λ · (1 / N_free) Σ_{j free, d_j < band} σ((τ − f_j) / s)
-    τ    = T · log Σ_{c colliding} exp(f_c / T)          (soft maximum ≥ max_c f_c)
+    J(θ) = mean_i w_i (f_i − t_i)²  +  (1 / N_free) Σ_{j free, d_j < band} [λ σ(z_j) + μ s log(1 + e^{z_j})]
+    z_j  = (τ − f_j) / s,    τ = T · log Σ_{c colliding} exp(f_c / T)   (soft maximum ≥ max_c f_c)
 
 t = the clipped training target, w = the surface weights, σ the logistic function. The first term
-keeps f a faithful distance (the controller uses its value and gradient); the second counts, softly
-(width ``s`` rad), the free samples the calibration shift would swallow. Measured on the Solo12 2-D
-shoulder: [4,8,1] 2.3 % → 0.94 %, [4,20,1] 1.9 % → 0.68 % lost range at zero grid false negatives
-(``benchmarks/approximator_probe.md``). The calibration afterwards is unchanged — the tuning only
-moves the fit, it proves nothing.
+keeps f a faithful distance (the controller uses its value and gradient); the λ term counts, softly
+(width ``s`` rad), the free samples the calibration shift would swallow. Its gradient vanishes on a
+free sample far below τ, so a small free pocket the fit has filled in (a notch of the mesh) stays
+lost: the μ term, a soft hinge on the depth τ − f_j, keeps pulling such samples up. Measured on the
+Solo12 2-D shoulder (``benchmarks/approximator_probe.md``). The calibration afterwards is unchanged —
+the tuning only moves the fit, it proves nothing.
 """
 
 from __future__ import annotations
@@ -35,14 +36,15 @@ class LostRangeTuning:
     weight: float = 1.0  # λ: weight of the lost-range term against the squared error
     softness: float = 0.005  # s: width of the logistic step counting a free sample as lost
     temperature: float = 0.002  # T: of the soft maximum over the colliding samples
-    band: float = 0.1  # free samples with d < band enter the lost-range term (the rest are far above τ)
+    band: float = 0.1  # free samples with d < band enter the lost-range terms (the rest are far above τ)
+    depth_weight: float = 0.0  # μ: weight of the soft hinge on how far a free sample lies below τ
 
     def __post_init__(self) -> None:
         if self.iterations < 0 or not (self.weight >= 0 and self.softness > 0 and self.temperature > 0
-                                       and self.band > 0):
+                                       and self.band > 0 and self.depth_weight >= 0):
             raise InputError(
-                "lost-range tuning needs iterations ≥ 0, weight ≥ 0, softness > 0, temperature > 0, band > 0; "
-                f"got {self}"
+                "lost-range tuning needs iterations ≥ 0, weight ≥ 0, softness > 0, temperature > 0, band > 0, "
+                f"depth_weight ≥ 0; got {self}"
             )
 
 
@@ -89,12 +91,14 @@ def surrogate_objective(
     n_free = max(int(np.count_nonzero(~colliding)), 1)
     f_coll = f[colliding]
     tau = settings.temperature * logsumexp(f_coll / settings.temperature)
-    step = expit((tau - f[near]) / settings.softness)
+    z = (tau - f[near]) / settings.softness
+    step = expit(z)
     lost = float(step.sum() / n_free)
-    d_step = settings.weight * step * (1.0 - step) / (n_free * settings.softness)
-    g_f[near] -= d_step
-    g_f[colliding] += d_step.sum() * np.exp((f_coll - tau) / settings.temperature)
-    loss += settings.weight * lost
+    depth = float(settings.softness * np.logaddexp(0.0, z).sum() / n_free)
+    d_near = (settings.weight * step * (1.0 - step) / settings.softness + settings.depth_weight * step) / n_free
+    g_f[near] -= d_near
+    g_f[colliding] += d_near.sum() * np.exp((f_coll - tau) / settings.temperature)
+    loss += settings.weight * lost + settings.depth_weight * depth
 
     grads: list[np.ndarray] = []
     g = g_f[:, None]

@@ -89,7 +89,8 @@ class MLPApproximator(Approximator):
     tune_iter: L-BFGS iterations of the *lost-range tuning* that follows the fit (0 = off;
         :mod:`~hybrid_collision.approximators.lost_range_tuning`): squared error + ``tune_weight`` ×
         a smooth count of the free samples (d < ``tune_band``) at or below a soft maximum
-        (temperature ``tune_temperature``) of the colliding ones, logistic width ``tune_softness``.
+        (temperature ``tune_temperature``) of the colliding ones, logistic width ``tune_softness``,
+        + ``tune_depth_weight`` × a soft hinge on how far below it they lie.
     refine_rounds: rounds of *boundary reweighting* after the first fit (0 = off). Each round
         takes the conservative threshold τ = max prediction over the d ≤ 0 samples, marks every
         sample on the wrong side of τ ± ``refine_margin`` (colliding with prediction > τ − margin,
@@ -136,6 +137,7 @@ class MLPApproximator(Approximator):
         tune_softness: float = 0.005,
         tune_temperature: float = 0.002,
         tune_band: float = 0.1,
+        tune_depth_weight: float = 0.0,
         refine_rounds: int = 0,
         refine_margin: float = 0.01,
         refine_factor: float = 3.0,
@@ -160,6 +162,7 @@ class MLPApproximator(Approximator):
         self.tune_iter, self.tune_weight = int(tune_iter), float(tune_weight)
         self.tune_softness, self.tune_temperature, self.tune_band = (
             float(tune_softness), float(tune_temperature), float(tune_band))
+        self.tune_depth_weight = float(tune_depth_weight)
         self.tuning  # validates the tuning settings
         self.refine_rounds = int(refine_rounds)
         self.refine_margin = float(refine_margin)
@@ -193,7 +196,7 @@ class MLPApproximator(Approximator):
     def tuning(self) -> LostRangeTuning:
         """The lost-range tuning settings (``tune_*`` parameters)."""
         return LostRangeTuning(self.tune_iter, self.tune_weight, self.tune_softness, self.tune_temperature,
-                               self.tune_band)
+                               self.tune_band, self.tune_depth_weight)
 
     @property
     def _refine_iter(self) -> int:
