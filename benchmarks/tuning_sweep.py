@@ -30,10 +30,11 @@ from hybrid_collision.jointspace.dataset import load_dataset
 from hybrid_collision.learning import dataset_oracle
 
 
-def base_fit(ds, hidden: tuple[int, ...], seed: int, max_iter: int, cache: Path) -> MLPApproximator:
+def base_fit(ds, hidden: tuple[int, ...], seed: int, max_iter: int, max_samples: int, cache: Path) -> MLPApproximator:
     """The untuned fit (the library's recipe with ``tune_iter=0``), cached as an approximator file."""
     box, periodic = _box_periodic(ds)
-    approx = MLPApproximator(hidden, box=box, periodic=periodic, seed=seed, tune_iter=0, max_iter=max_iter)
+    approx = MLPApproximator(hidden, box=box, periodic=periodic, seed=seed, tune_iter=0, max_iter=max_iter,
+                             max_samples=max_samples)
     if cache.exists():
         return load_approximator(cache, MLPApproximator)
     t = time.perf_counter()
@@ -69,6 +70,7 @@ def main() -> None:
     ap.add_argument("--hidden", default="8", help="hidden widths, e.g. 20 or 48,18")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-iter", type=int, default=3000, help="iterations of the base fit")
+    ap.add_argument("--max-samples", type=int, default=50_000, help="MLPApproximator max_samples (table1 full 3-D: 150000)")
     ap.add_argument("--cache-dir", default="out/tuning_sweep")
     args = ap.parse_args()
     variants = [parse_variant(spec) for spec in args.variants]
@@ -77,8 +79,8 @@ def main() -> None:
     if ds.grid is None:
         raise SystemExit(f"{args.dataset} has no grid; sample it with --grid")
     hidden = tuple(int(h) for h in args.hidden.split(","))
-    cache = Path(args.cache_dir) / f"{Path(args.dataset).stem}_{args.hidden}_s{args.seed}_it{args.max_iter}.npz"
-    base = base_fit(ds, hidden, args.seed, args.max_iter, cache)
+    cache = Path(args.cache_dir) / f"{Path(args.dataset).stem}_{args.hidden}_s{args.seed}_it{args.max_iter}_n{args.max_samples}.npz"
+    base = base_fit(ds, hidden, args.seed, args.max_iter, args.max_samples, cache)
     oracle = dataset_oracle(ds)
     x, target, d, weights = base.training_set(ds.q, ds.d)  # the rows MLPApproximator.fit tunes on
 

@@ -176,6 +176,13 @@ def test_train_cli_mlp_tuning_flags(shoulder, tmp_path, capsys):
     assert (a.tune_iter, b.tune_iter, b.max_samples) == (0, 30, 1000)
     assert main(base + ["-o", str(tmp_path / "bad.npz"), "--tune-iter", "-1"]) == 2
     assert "lost-range tuning" in capsys.readouterr().err
+    notch = ["--tune-iter", "30", "--tune-temperature", "0.0005", "--tune-depth-weight", "1000", "--tune-band", "0.3"]
+    assert main(base + ["-o", str(tmp_path / "notch.npz"), *notch]) == 0
+    capsys.readouterr()
+    c = load_approximator(tmp_path / "notch.npz")
+    assert (c.tune_temperature, c.tune_depth_weight, c.tune_band) == (0.0005, 1000.0, 0.3)
+    assert main(base + ["-o", str(tmp_path / "bad.npz"), "--tune-depth-weight", "-1"]) == 2
+    assert "depth_weight" in capsys.readouterr().err
 
 
 def test_row_options_layering():
@@ -184,9 +191,14 @@ def test_row_options_layering():
 
     row = next(r for r in ROWS if r.pair == "solo12_3d" and r.options.get("hidden") == [48, 18])
     full = _row_options(row, False, None)
-    assert full == {"hidden": [48, 18], **FULL_OPTIONS["solo12_3d"]["mlp"]}
-    assert _row_options(row, True, None) == {"hidden": [48, 18], **QUICK_OPTIONS["solo12_3d"]["mlp"]}
+    assert full == {**row.options, **FULL_OPTIONS["solo12_3d"]["mlp"]} and full["hidden"] == [48, 18]
+    assert _row_options(row, True, None) == {**row.options, **QUICK_OPTIONS["solo12_3d"]["mlp"]}
     mine = _row_options(row, False, {"mlp": {"max_iter": 7, "hidden": [5]}, "svr": {"C": 1.0}})
     assert mine["max_iter"] == 7 and mine["hidden"] == [5] and "C" not in mine
     two_d = next(r for r in ROWS if r.pair == "solo12_2d" and r.method == "mlp")
     assert _row_options(two_d, False, None) == dict(two_d.options)
+    # a row's own quick budget wins over its options in --quick only, and the caller's over both
+    notch = next(r for r in ROWS if r.quick_options)
+    quick = _row_options(notch, True, None)
+    assert quick == {**notch.options, **notch.quick_options} and quick != _row_options(notch, False, None)
+    assert _row_options(notch, True, {"mlp": {"tune_iter": 3}})["tune_iter"] == 3

@@ -273,7 +273,8 @@ def _train_options(args) -> dict:
             options["architecture"] = args.architecture
         elif args.hidden:
             options["hidden"] = args.hidden
-        for key in ("max_iter", "tune_iter", "n_restarts", "max_samples"):
+        for key in ("max_iter", "tune_iter", "tune_temperature", "tune_depth_weight", "tune_band", "n_restarts",
+                    "max_samples"):
             if getattr(args, key) is not None:
                 options[key] = getattr(args, key)
     elif args.method == "svr":
@@ -438,6 +439,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-iter", type=int, help="mlp: L-BFGS iterations of the squared-error fit")
     p.add_argument("--tune-iter", type=int,
                    help="mlp: L-BFGS iterations of the lost-range tuning after the fit (default 2000; 0 = off)")
+    p.add_argument("--tune-temperature", type=float,
+                   help="mlp: soft-max temperature of the tuning, rad (default 0.002; table1's [4,20,1]: 0.0005)")
+    p.add_argument("--tune-depth-weight", type=float,
+                   help="mlp: weight of the tuning's hinge on deeply lost free samples (default 0; [4,20,1]: 1000)")
+    p.add_argument("--tune-band", type=float,
+                   help="mlp: free samples with dS below this enter the tuning, rad (default 0.1; 3-D Solo12: 0.5)")
     p.add_argument("--n-restarts", type=int, help="mlp: independent initialisations, best by lost-range proxy")
     p.add_argument("--max-samples", type=int,
                    help="mlp: train on at most this many samples, dropping far-field ones (default 50000)")

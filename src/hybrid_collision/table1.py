@@ -76,6 +76,7 @@ class RowSpec:
     label: str
     options: dict = field(default_factory=dict)
     figure: str | None = None
+    quick_options: dict = field(default_factory=dict)  # overrides of ``options`` in ``--quick`` (a shorter budget)
 
 
 PAIRS: dict[str, PairSpec] = {
@@ -89,6 +90,14 @@ PAIRS: dict[str, PairSpec] = {
     )
 }
 
+#: [4,20,1]: a sharp soft maximum (T = 0.5 mrad), the depth hinge and up to 16 000 tuning iterations
+#: carve the mesh's small free notches that the default tuning leaves filled in: 0.667 → 0.313 % lost
+#: range at the paper's sizes (benchmarks/approximator_probe.md). ``--quick`` stops at 8000.
+NOTCH_TUNING = {"tune_temperature": 5e-4, "tune_depth_weight": 1000.0, "tune_iter": 16_000}
+#: 3-D Solo12: every free sample with dS < 0.5 rad in the lost-range term (default 0.1): the fits fill
+#: in free pockets deeper than 0.1 rad. Quick size: [6,18,1] 2.72 → 2.39 %, [6,48,18,1] 1.42 → 1.38 %.
+WIDE_BAND = {"tune_band": 0.5}
+
 ROWS: tuple[RowSpec, ...] = (
     RowSpec("solo12_2d", "svr", "313 SV", {"n_train": 2000, "n_support": 313}, figure="fig6"),
     RowSpec("solo12_2d", "svr", "47 SV", {"n_train": 2000, "n_support": 47}),
@@ -96,9 +105,9 @@ ROWS: tuple[RowSpec, ...] = (
     RowSpec("solo12_2d", "fourier", "47 coeffs", {"n_coefficients": 47}),
     RowSpec("solo12_2d", "fourier", "26 coeffs", {"n_coefficients": 26}),
     RowSpec("solo12_2d", "mlp", "[4,8,1]", {"hidden": [8]}, figure="fig5"),
-    RowSpec("solo12_2d", "mlp", "[4,20,1]", {"hidden": [20]}),
-    RowSpec("solo12_3d", "mlp", "[6,18,1]", {"hidden": [18]}),
-    RowSpec("solo12_3d", "mlp", "[6,48,18,1]", {"hidden": [48, 18]}),
+    RowSpec("solo12_2d", "mlp", "[4,20,1]", {"hidden": [20], **NOTCH_TUNING}, quick_options={"tune_iter": 8000}),
+    RowSpec("solo12_3d", "mlp", "[6,18,1]", {"hidden": [18], **WIDE_BAND}),
+    RowSpec("solo12_3d", "mlp", "[6,48,18,1]", {"hidden": [48, 18], **WIDE_BAND}),
     RowSpec("talos", "mlp", "[3,18,1]", {"hidden": [18]}),
 )
 
@@ -290,6 +299,8 @@ def _sizes(quick: bool, sizes: dict | None) -> dict[str, Sizes]:
 def _row_options(spec: RowSpec, quick: bool, options: dict | None) -> dict:
     opts = dict(spec.options)
     opts.update((QUICK_OPTIONS if quick else FULL_OPTIONS).get(spec.pair, {}).get(spec.method, {}))
+    if quick:
+        opts.update(spec.quick_options)
     opts.update((options or {}).get(spec.method, {}))
     return opts
 
