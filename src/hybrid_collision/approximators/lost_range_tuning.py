@@ -94,7 +94,7 @@ def surrogate_objective(
     z = (tau - f[near]) / settings.softness
     step = expit(z)
     lost = float(step.sum() / n_free)
-    depth = float(settings.softness * np.logaddexp(0.0, z).sum() / n_free)
+    depth = float(settings.softness * np.logaddexp(0.0, z).sum() / n_free) if settings.depth_weight else 0.0
     d_near = (settings.weight * step * (1.0 - step) / settings.softness + settings.depth_weight * step) / n_free
     g_f[near] -= d_near
     g_f[colliding] += d_near.sum() * np.exp((f_coll - tau) / settings.temperature)
