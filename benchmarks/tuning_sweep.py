@@ -100,7 +100,7 @@ def main() -> None:
         cal, _ = calibrate_on_dataset(approx, ds, oracle=oracle, seed=args.seed)
         m = grid_metrics(approx, ds.grid)
         print(json.dumps({
-            "label": label, "lost_range_pct": round(m.lost_range_pct, 3), "false_negatives": m.false_negatives,
+            "label": label, "lost_range_pct": round(m.lost_range_pct, 4), "false_negatives": m.false_negatives,
             "offset": round(cal.offset, 4), "plain_shift": round(cal.base_offset, 4),
             "rmse_near": round(m.rmse_near, 4), "tune_iterations": n_iter, "tune_s": round(tune_s, 1),
             "calibration_s": round(time.perf_counter() - t, 1),
