@@ -32,11 +32,11 @@ from hybrid_collision.learning import dataset_oracle
 
 def base_fit(ds, hidden: tuple[int, ...], seed: int, max_iter: int, max_samples: int, cache: Path) -> MLPApproximator:
     """The untuned fit (the library's recipe with ``tune_iter=0``), cached as an approximator file."""
+    if cache.exists():
+        return load_approximator(cache, MLPApproximator)
     box, periodic = _box_periodic(ds)
     approx = MLPApproximator(hidden, box=box, periodic=periodic, seed=seed, tune_iter=0, max_iter=max_iter,
                              max_samples=max_samples)
-    if cache.exists():
-        return load_approximator(cache, MLPApproximator)
     t = time.perf_counter()
     approx.fit(ds.q, ds.d)
     print(json.dumps({"base_fit_s": round(time.perf_counter() - t, 1)}), flush=True)
