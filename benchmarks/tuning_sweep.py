@@ -9,6 +9,10 @@ offset (search) and plain shift, RMSE in the |dS| ≤ 0.3 band, seconds.
     .venv/bin/python benchmarks/tuning_sweep.py ds.npz --hidden 20 --seed 0 \\
         '{"label": "default"}' '{"label": "T0.5m", "temperature": 0.0005}'
 
+``--plain`` screens variants in seconds instead of minutes: the paper's plain shift (max over the colliding
+samples and surface points, no search; it can leave grid false negatives, which are printed) replaces the
+search calibration. On the 3-D quick set it ranks variants like the search does, about 0.3 % lower.
+
 A variant is a JSON object of :class:`LostRangeTuning` fields, plus ``"label"`` and optionally
 ``"stages"``: a list of overrides run one after the other from the previous stage's weights.
 """
@@ -21,12 +25,14 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
 from threadpoolctl import threadpool_limits
 
 from hybrid_collision.approximators import MLPApproximator, load_approximator
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
 from hybrid_collision.approximators.pipeline import _box_periodic, calibrate_on_dataset, grid_metrics
 from hybrid_collision.jointspace.dataset import load_dataset
+from hybrid_collision.jointspace.grid import grid_points
 from hybrid_collision.learning import dataset_oracle
 
 
@@ -72,6 +78,8 @@ def main() -> None:
     ap.add_argument("--max-iter", type=int, default=3000, help="iterations of the base fit")
     ap.add_argument("--max-samples", type=int, default=50_000, help="MLPApproximator max_samples (table1 full 3-D: 150000)")
     ap.add_argument("--cache-dir", default="out/tuning_sweep")
+    ap.add_argument("--plain", action="store_true",
+                    help="screen: the plain shift instead of the search calibration (fast, not conservative)")
     args = ap.parse_args()
     variants = [parse_variant(spec) for spec in args.variants]
 
@@ -97,10 +105,14 @@ def main() -> None:
         approx.weights_, approx.biases_ = w, b
         tune_s = time.perf_counter() - t
         t = time.perf_counter()
-        cal, _ = calibrate_on_dataset(approx, ds, oracle=oracle, seed=args.seed)
+        calibration = {"search": False, "margin": "none"} if args.plain else None
+        cal, _ = calibrate_on_dataset(approx, ds, oracle=oracle, seed=args.seed, calibration=calibration)
         m = grid_metrics(approx, ds.grid)
+        free = ~np.asarray(ds.grid.in_collision, dtype=bool).ravel()
+        raw = approx.predict_raw(grid_points(ds.grid.axes))
         print(json.dumps({
             "label": label, "lost_range_pct": round(m.lost_range_pct, 4), "false_negatives": m.false_negatives,
+            "lost_at_zero_pct": round(100 * float(np.mean(raw[free] <= 0.0)), 4),
             "offset": round(cal.offset, 4), "plain_shift": round(cal.base_offset, 4),
             "rmse_near": round(m.rmse_near, 4), "tune_iterations": n_iter, "tune_s": round(tune_s, 1),
             "calibration_s": round(time.perf_counter() - t, 1),

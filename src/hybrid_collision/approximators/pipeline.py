@@ -21,6 +21,7 @@ from hybrid_collision.approximators.calibration import Calibration, CalibrationS
 from hybrid_collision.approximators.io import _ensure_registered, make_approximator
 from hybrid_collision.approximators.metrics import Metrics, evaluate_metrics
 from hybrid_collision.errors import ConfigError, InputError
+from hybrid_collision.jointspace.grid import grid_points
 
 
 @dataclass
@@ -104,7 +105,7 @@ def calibrate_on_dataset(approx: Approximator, dataset, *, oracle=None, seed: in
 
 def grid_metrics(approx: Approximator, grid, signs=None, timing: bool = False) -> Metrics:
     """DESIGN §10 metrics of the calibrated ``approx`` on a dataset's held-out grid."""
-    gq = np.stack([m.ravel() for m in np.meshgrid(*grid.axes, indexing="ij")], axis=-1)
+    gq = grid_points(grid.axes)
     if signs is not None:
         gq = gq * np.asarray(signs, dtype=np.float64)
     gd = np.asarray(grid.d, dtype=np.float64).ravel()
