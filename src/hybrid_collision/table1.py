@@ -95,7 +95,8 @@ PAIRS: dict[str, PairSpec] = {
 #: range at the paper's sizes (benchmarks/approximator_probe.md). ``--quick`` stops at 8000.
 NOTCH_TUNING = {"tune_temperature": 5e-4, "tune_depth_weight": 1000.0, "tune_iter": 16_000}
 #: 3-D Solo12: every free sample with dS < 0.5 rad in the lost-range term (default 0.1): the fits fill
-#: in free pockets deeper than 0.1 rad. Quick size: [6,18,1] 2.72 → 2.39 %, [6,48,18,1] 1.42 → 1.38 %.
+#: in free pockets deeper than 0.1 rad. Quick size: [6,18,1] 2.72 → 2.39 %, [6,48,18,1] 1.42 → 1.38 %;
+#: paper's sizes, [6,48,18,1]: 0.72 → 0.709 %.
 WIDE_BAND = {"tune_band": 0.5}
 
 ROWS: tuple[RowSpec, ...] = (
@@ -133,7 +134,7 @@ QUICK_OPTIONS: dict[str, dict[str, dict]] = {
 
 #: Full mode: the 3-D Solo12 rows train 2000 + 1500 L-BFGS iterations on at most 150 000 samples
 #: (every near-surface sample is kept): the recipe measured at the paper's sizes
-#: (benchmarks/approximator_probe.md): 2647 s and 5404 s for the two rows side by side in the full run.
+#: (benchmarks/approximator_probe.md): 2550 s and 5652 s for the two rows side by side in the full run.
 FULL_OPTIONS: dict[str, dict[str, dict]] = {
     "solo12_3d": {"mlp": {"max_iter": 2000, "tune_iter": 1500, "max_samples": 150_000}},
 }
