@@ -186,7 +186,7 @@ def test_train_cli_mlp_tuning_flags(shoulder, tmp_path, capsys):
 
 
 def test_row_options_layering():
-    """A row's options: its own, then the mode's per-pair training budget, then the caller's."""
+    """A row's options: its own, the mode's per-pair training budget, the row's own budget for that mode, the caller's."""
     from hybrid_collision.table1 import FULL_OPTIONS, QUICK_OPTIONS, ROWS, _row_options
 
     row = next(r for r in ROWS if r.pair == "solo12_3d" and r.options.get("hidden") == [48, 18])
@@ -202,3 +202,8 @@ def test_row_options_layering():
     quick = _row_options(notch, True, None)
     assert quick == {**notch.options, **notch.quick_options} and quick != _row_options(notch, False, None)
     assert _row_options(notch, True, {"mlp": {"tune_iter": 3}})["tune_iter"] == 3
+    # a row's own full-run recipe wins over the pair's full budget, in the full run only
+    long = next(r for r in ROWS if r.full_options)
+    assert _row_options(long, False, None) == {**long.options, **FULL_OPTIONS[long.pair]["mlp"], **long.full_options}
+    assert _row_options(long, True, None) == {**long.options, **QUICK_OPTIONS[long.pair]["mlp"], **long.quick_options}
+    assert _row_options(long, False, {"mlp": {"tune_iter": 3}})["tune_iter"] == 3

@@ -77,6 +77,7 @@ class RowSpec:
     options: dict = field(default_factory=dict)
     figure: str | None = None
     quick_options: dict = field(default_factory=dict)  # overrides of ``options`` in ``--quick`` (a shorter budget)
+    full_options: dict = field(default_factory=dict)  # overrides in the full run, after the pair's FULL_OPTIONS
 
 
 PAIRS: dict[str, PairSpec] = {
@@ -98,6 +99,10 @@ NOTCH_TUNING = {"tune_temperature": 5e-4, "tune_depth_weight": 1000.0, "tune_ite
 #: in free pockets deeper than 0.1 rad. Quick size: [6,18,1] 2.72 → 2.39 %, [6,48,18,1] 1.42 → 1.38 %;
 #: paper's sizes, [6,48,18,1]: 0.72 → 0.709 %.
 WIDE_BAND = {"tune_band": 0.5}
+#: 3-D [6,18,1], full run only: the notch recipe with 8000 tuning iterations instead of 1500. Paper's sizes, the
+#: same dataset: 1.967 → 1.438 % (offset 0.0425 → 0.0037 rad, RMSE near 0.090); 2441 s of tuning on 469 954 rows.
+#: Too slow for ``--quick`` (quick set: 2.39 → 1.79 % with the search, 154 s of tuning).
+LONG_NOTCH_TUNING = {**NOTCH_TUNING, "tune_iter": 8000}
 
 ROWS: tuple[RowSpec, ...] = (
     RowSpec("solo12_2d", "svr", "313 SV", {"n_train": 2000, "n_support": 313}, figure="fig6"),
@@ -107,7 +112,7 @@ ROWS: tuple[RowSpec, ...] = (
     RowSpec("solo12_2d", "fourier", "26 coeffs", {"n_coefficients": 26}),
     RowSpec("solo12_2d", "mlp", "[4,8,1]", {"hidden": [8]}, figure="fig5"),
     RowSpec("solo12_2d", "mlp", "[4,20,1]", {"hidden": [20], **NOTCH_TUNING}, quick_options={"tune_iter": 8000}),
-    RowSpec("solo12_3d", "mlp", "[6,18,1]", {"hidden": [18], **WIDE_BAND}),
+    RowSpec("solo12_3d", "mlp", "[6,18,1]", {"hidden": [18], **WIDE_BAND}, full_options=LONG_NOTCH_TUNING),
     RowSpec("solo12_3d", "mlp", "[6,48,18,1]", {"hidden": [48, 18], **WIDE_BAND}),
     RowSpec("talos", "mlp", "[3,18,1]", {"hidden": [18]}),
 )
@@ -133,8 +138,9 @@ QUICK_OPTIONS: dict[str, dict[str, dict]] = {
 }
 
 #: Full mode: the 3-D Solo12 rows train 2000 + 1500 L-BFGS iterations on at most 150 000 samples
-#: (every near-surface sample is kept): the recipe measured at the paper's sizes
-#: (benchmarks/approximator_probe.md): 2550 s and 5652 s for the two rows side by side in the full run.
+#: (every near-surface sample is kept; [6,18,1] tunes 8000, ``LONG_NOTCH_TUNING``): the recipe measured at the
+#: paper's sizes (benchmarks/approximator_probe.md). With 1500 for both: 2550 s and 5652 s for the two rows side
+#: by side in the full run.
 FULL_OPTIONS: dict[str, dict[str, dict]] = {
     "solo12_3d": {"mlp": {"max_iter": 2000, "tune_iter": 1500, "max_samples": 150_000}},
 }
@@ -300,8 +306,7 @@ def _sizes(quick: bool, sizes: dict | None) -> dict[str, Sizes]:
 def _row_options(spec: RowSpec, quick: bool, options: dict | None) -> dict:
     opts = dict(spec.options)
     opts.update((QUICK_OPTIONS if quick else FULL_OPTIONS).get(spec.pair, {}).get(spec.method, {}))
-    if quick:
-        opts.update(spec.quick_options)
+    opts.update(spec.quick_options if quick else spec.full_options)
     opts.update((options or {}).get(spec.method, {}))
     return opts
 
