@@ -91,6 +91,7 @@ def main() -> None:
     base = base_fit(ds, hidden, args.seed, args.max_iter, args.max_samples, cache)
     oracle = dataset_oracle(ds)
     x, target, d, weights = base.training_set(ds.q, ds.d)  # the rows MLPApproximator.fit tunes on
+    grid_q, free = grid_points(ds.grid.axes), ~np.asarray(ds.grid.in_collision, dtype=bool).ravel()
 
     for spec, variant in zip(args.variants, variants):
         label = variant.pop("label", spec)
@@ -108,8 +109,7 @@ def main() -> None:
         calibration = {"search": False, "margin": "none"} if args.plain else None
         cal, _ = calibrate_on_dataset(approx, ds, oracle=oracle, seed=args.seed, calibration=calibration)
         m = grid_metrics(approx, ds.grid)
-        free = ~np.asarray(ds.grid.in_collision, dtype=bool).ravel()
-        raw = approx.predict_raw(grid_points(ds.grid.axes))
+        raw = approx.predict_raw(grid_q)
         print(json.dumps({
             "label": label, "lost_range_pct": round(m.lost_range_pct, 4), "false_negatives": m.false_negatives,
             "lost_at_zero_pct": round(100 * float(np.mean(raw[free] <= 0.0)), 4),
