@@ -11,7 +11,8 @@ offset (search) and plain shift, RMSE in the |dS| ≤ 0.3 band, seconds.
 
 ``--plain`` screens variants in seconds instead of minutes: the paper's plain shift (max over the colliding
 samples and surface points, no search; it can leave grid false negatives, which are printed) replaces the
-search calibration. On the 3-D quick set it ranks variants like the search does, about 0.3 % lower.
+search calibration. It is only a screen: where a fit rises between the surface samples the search charges far
+more (3-D [6,48,18,1], 8000 tuning iterations: 0.72 % plain, 1.28 % searched), so confirm a winner without it.
 
 A variant is a JSON object of :class:`LostRangeTuning` fields, plus ``"label"`` and optionally
 ``"stages"``: a list of overrides run one after the other from the previous stage's weights.
