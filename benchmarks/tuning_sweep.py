@@ -90,7 +90,8 @@ def main() -> None:
     hidden = tuple(int(h) for h in args.hidden.split(","))
     cache = Path(args.cache_dir) / f"{Path(args.dataset).stem}_{args.hidden}_s{args.seed}_it{args.max_iter}_n{args.max_samples}.npz"
     base = base_fit(ds, hidden, args.seed, args.max_iter, args.max_samples, cache)
-    oracle = dataset_oracle(ds)
+    oracle = None if args.plain else dataset_oracle(ds)  # the plain shift needs no collision checks
+    calibration = {"search": False, "margin": "none"} if args.plain else None
     x, target, d, weights = base.training_set(ds.q, ds.d)  # the rows MLPApproximator.fit tunes on
     grid_q, free = grid_points(ds.grid.axes), ~np.asarray(ds.grid.in_collision, dtype=bool).ravel()
 
@@ -107,7 +108,6 @@ def main() -> None:
         approx.weights_, approx.biases_ = w, b
         tune_s = time.perf_counter() - t
         t = time.perf_counter()
-        calibration = {"search": False, "margin": "none"} if args.plain else None
         cal, _ = calibrate_on_dataset(approx, ds, oracle=oracle, seed=args.seed, calibration=calibration)
         m = grid_metrics(approx, ds.grid)
         raw = approx.predict_raw(grid_q)
