@@ -13,6 +13,10 @@ offset (search) and plain shift, RMSE in the |dS| ≤ 0.3 band, seconds.
 samples and surface points, no search; it can leave grid false negatives, which are printed) replaces the
 search calibration. It is only a screen: where a fit rises between the surface samples the search charges far
 more (3-D [6,48,18,1], 8000 tuning iterations: 0.72 % plain, 1.28 % searched), so confirm a winner without it.
+``--heldout OTHER.npz`` is a closer screen at the same speed: the plain shift raised to the fit's maximum over
+another sampling of the same pair (its surface samples and their colliding ends), a stand-in for the search's
+maximum over S between this dataset's samples. On the 3-D quick set it lands within 0.06 % of the search
+(1.33 against 1.38 %, 1.74 against 1.79 %) with the paper-size dataset as the other sampling.
 
 A variant is a JSON object of :class:`LostRangeTuning` fields, plus ``"label"`` and optionally
 ``"stages"``: a list of overrides run one after the other from the previous stage's weights.
@@ -31,6 +35,7 @@ from threadpoolctl import threadpool_limits
 
 from hybrid_collision.approximators import MLPApproximator, load_approximator
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
+from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.approximators.pipeline import _box_periodic, calibrate_on_dataset, grid_metrics
 from hybrid_collision.jointspace.dataset import load_dataset
 from hybrid_collision.jointspace.grid import grid_points
@@ -81,6 +86,8 @@ def main() -> None:
     ap.add_argument("--cache-dir", default="out/tuning_sweep")
     ap.add_argument("--plain", action="store_true",
                     help="screen: the plain shift instead of the search calibration (fast, not conservative)")
+    ap.add_argument("--heldout", metavar="DATASET",
+                    help="screen: the plain shift raised to the max over this other sampling's surface (no search)")
     args = ap.parse_args()
     variants = [parse_variant(spec) for spec in args.variants]
 
@@ -90,10 +97,19 @@ def main() -> None:
     hidden = tuple(int(h) for h in args.hidden.split(","))
     cache = Path(args.cache_dir) / f"{Path(args.dataset).stem}_{args.hidden}_s{args.seed}_it{args.max_iter}_n{args.max_samples}.npz"
     base = base_fit(ds, hidden, args.seed, args.max_iter, args.max_samples, cache)
-    oracle = None if args.plain else dataset_oracle(ds)  # the plain shift needs no collision checks
-    calibration = {"search": False, "margin": "none"} if args.plain else None
+    screen = args.plain or args.heldout is not None
+    oracle = None if screen else dataset_oracle(ds)  # the screens need no collision checks
+    calibration = {"search": False, "margin": "none"} if screen else None
+    heldout = None
+    if args.heldout is not None:
+        other = load_dataset(args.heldout)
+        if other.meta.get("pair") != ds.meta.get("pair") or other.meta.get("joints") != ds.meta.get("joints"):
+            raise SystemExit(f"--heldout {args.heldout} samples {other.meta.get('pair')} over {other.meta.get('joints')}, "
+                             f"not {ds.meta.get('pair')} over {ds.meta.get('joints')}; give a sampling of the same pair")
+        heldout = np.vstack([other.surface, other.surface_inside])
     x, target, d, weights = base.training_set(ds.q, ds.d)  # the rows MLPApproximator.fit tunes on
     grid_q, free = grid_points(ds.grid.axes), ~np.asarray(ds.grid.in_collision, dtype=bool).ravel()
+    tangents = surface_tangents(base.features_, ds.surface, ds.surface_normal)  # for tangent_weight > 0
 
     for spec, variant in zip(args.variants, variants):
         label = variant.pop("label", spec)
@@ -103,18 +119,21 @@ def main() -> None:
         w, b, n_iter = approx.weights_, approx.biases_, 0
         with threadpool_limits(1):
             for stage in stages:
-                w, b, n = tune_lost_range(w, b, x, target, d, weights, LostRangeTuning(**{**variant, **stage}))
+                w, b, n = tune_lost_range(w, b, x, target, d, weights, LostRangeTuning(**{**variant, **stage}),
+                                          tangents=tangents)
                 n_iter += n
         approx.weights_, approx.biases_ = w, b
         tune_s = time.perf_counter() - t
         t = time.perf_counter()
         cal, _ = calibrate_on_dataset(approx, ds, oracle=oracle, seed=args.seed, calibration=calibration)
+        if heldout is not None:
+            approx.offset = max(cal.offset, float(approx.predict_raw(heldout).max()))
         m = grid_metrics(approx, ds.grid)
         raw = approx.predict_raw(grid_q)
         print(json.dumps({
             "label": label, "lost_range_pct": round(m.lost_range_pct, 4), "false_negatives": m.false_negatives,
             "lost_at_zero_pct": round(100 * float(np.mean(raw[free] <= 0.0)), 4),
-            "offset": round(cal.offset, 4), "plain_shift": round(cal.base_offset, 4),
+            "offset": round(approx.offset, 4), "plain_shift": round(cal.base_offset, 4),
             "rmse_near": round(m.rmse_near, 4), "tune_iterations": n_iter, "tune_s": round(tune_s, 1),
             "calibration_s": round(time.perf_counter() - t, 1),
         }), flush=True)

@@ -22,8 +22,10 @@ from tqdm.auto import tqdm
 
 from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
+from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.approximators.training import subsample_saturated, surface_weights
 from hybrid_collision.errors import InputError, ModelFileError
+from hybrid_collision.validation import as_finite_array
 
 SELECTIONS = ("conservative", "rmse")
 
@@ -90,7 +92,10 @@ class MLPApproximator(Approximator):
         :mod:`~hybrid_collision.approximators.lost_range_tuning`): squared error + ``tune_weight`` ×
         a smooth count of the free samples (d < ``tune_band``) at or below a soft maximum
         (temperature ``tune_temperature``) of the colliding ones, logistic width ``tune_softness``,
-        + ``tune_depth_weight`` × a soft hinge on how far below it they lie.
+        + ``tune_depth_weight`` × a soft hinge on how far below it they lie; with ``tune_margin`` > 0
+        both terms count a free sample lost up to ``tune_margin`` above that maximum; with
+        ``tune_tangent_weight`` > 0, + that weight × the fit's mean squared derivative along the
+        collision surface at the surface samples (:meth:`fit`'s ``surface`` and ``surface_normal``).
     refine_rounds: rounds of *boundary reweighting* after the first fit (0 = off). Each round
         takes the conservative threshold τ = max prediction over the d ≤ 0 samples, marks every
         sample on the wrong side of τ ± ``refine_margin`` (colliding with prediction > τ − margin,
@@ -138,6 +143,8 @@ class MLPApproximator(Approximator):
         tune_temperature: float = 0.002,
         tune_band: float = 0.1,
         tune_depth_weight: float = 0.0,
+        tune_margin: float = 0.0,
+        tune_tangent_weight: float = 0.0,
         refine_rounds: int = 0,
         refine_margin: float = 0.01,
         refine_factor: float = 3.0,
@@ -162,7 +169,8 @@ class MLPApproximator(Approximator):
         self.tune_iter, self.tune_weight = int(tune_iter), float(tune_weight)
         self.tune_softness, self.tune_temperature, self.tune_band = (
             float(tune_softness), float(tune_temperature), float(tune_band))
-        self.tune_depth_weight = float(tune_depth_weight)
+        self.tune_depth_weight, self.tune_margin = float(tune_depth_weight), float(tune_margin)
+        self.tune_tangent_weight = float(tune_tangent_weight)
         self.tuning  # validates the tuning settings
         self.refine_rounds = int(refine_rounds)
         self.refine_margin = float(refine_margin)
@@ -196,7 +204,7 @@ class MLPApproximator(Approximator):
     def tuning(self) -> LostRangeTuning:
         """The lost-range tuning settings (``tune_*`` parameters)."""
         return LostRangeTuning(self.tune_iter, self.tune_weight, self.tune_softness, self.tune_temperature,
-                               self.tune_band, self.tune_depth_weight)
+                               self.tune_band, self.tune_depth_weight, self.tune_margin, self.tune_tangent_weight)
 
     @property
     def _refine_iter(self) -> int:
@@ -235,10 +243,19 @@ class MLPApproximator(Approximator):
             q, d = q[rows], d[rows]
         return fm.transform(q), self.target(d), d, sample_weight
 
-    def fit(self, q, d, sample_weight=None) -> "MLPApproximator":
-        """Fit on configurations ``q`` (N, k) and signed distances ``d`` (N,)."""
+    def fit(self, q, d, sample_weight=None, *, surface=None, surface_normal=None) -> "MLPApproximator":
+        """Fit on configurations ``q`` (N, k) and signed distances ``d`` (N,); ``surface`` (M, k)
+        points on the collision surface and their ``surface_normal`` (M, k) feed the tuning's
+        tangent penalty (``tune_tangent_weight`` > 0, which needs them)."""
         x, t, d, sample_weight = self.training_set(q, d, sample_weight)
         fm = self.features_
+        tangents = None
+        if (surface is None) != (surface_normal is None):
+            raise InputError("fit needs both surface and surface_normal, or neither")
+        if surface is not None:
+            k = fm.n_dims
+            tangents = surface_tangents(fm, as_finite_array(surface, "surface", k),
+                                        as_finite_array(surface_normal, "surface_normal", k))
         mu, sigma = (float(t.mean()), float(t.std())) if self.standardize else (0.0, 1.0)
         if sigma <= 0.0:
             sigma = 1.0
@@ -268,7 +285,8 @@ class MLPApproximator(Approximator):
                 reg, n_iter = self._train_one(x[tr], y[tr], sw_tr, d[tr], (mu, sigma), self.seed + r, bar)
                 weights, biases = self._fold(reg, mu, sigma)
                 weights, biases, n_tune = tune_lost_range(
-                    weights, biases, x[tr], t[tr], d[tr], sw_tr, self.tuning, callback=lambda: bar.update(1)
+                    weights, biases, x[tr], t[tr], d[tr], sw_tr, self.tuning, callback=lambda: bar.update(1),
+                    tangents=tangents,
                 )
                 bar.update(self.tuning.iterations - n_tune)
                 n_iter += n_tune
