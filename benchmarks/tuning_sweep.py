@@ -104,8 +104,9 @@ def main() -> None:
     if args.heldout is not None:
         other = load_dataset(args.heldout)
         if other.meta.get("pair") != ds.meta.get("pair") or other.meta.get("joints") != ds.meta.get("joints"):
-            raise SystemExit(f"--heldout {args.heldout} samples {other.meta.get('pair')} over {other.meta.get('joints')}, "
-                             f"not {ds.meta.get('pair')} over {ds.meta.get('joints')}; give a sampling of the same pair")
+            raise SystemExit(f"--heldout {args.heldout} samples {other.meta.get('pair')} over "
+                             f"{other.meta.get('joints')}, not {ds.meta.get('pair')} over {ds.meta.get('joints')}; "
+                             "give a sampling of the same pair")
         heldout = np.vstack([other.surface, other.surface_inside])
     x, target, d, weights = base.training_set(ds.q, ds.d)  # the rows MLPApproximator.fit tunes on
     grid_q, free = grid_points(ds.grid.axes), ~np.asarray(ds.grid.in_collision, dtype=bool).ravel()

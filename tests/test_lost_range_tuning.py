@@ -9,9 +9,9 @@ from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, _p
 from hybrid_collision.errors import InputError
 
 
-@pytest.mark.parametrize(("depth_weight", "margin"), [(0.0, 0.0), (5.0, 0.0), (5.0, 0.03)])
+@pytest.mark.parametrize("depth_weight", [0.0, 5.0])
 @pytest.mark.parametrize("sizes", [(4, 6, 1), (4, 5, 3, 1)])
-def test_surrogate_gradient_matches_central_differences(sizes, depth_weight, margin):
+def test_surrogate_gradient_matches_central_differences(sizes, depth_weight):
     rng = np.random.default_rng(0)
     shapes = list(zip(sizes[:-1], sizes[1:]))
     theta = _pack([rng.normal(0, 0.7, s) for s in shapes], [rng.normal(0, 0.3, s[1]) for s in shapes])
@@ -19,8 +19,7 @@ def test_surrogate_gradient_matches_central_differences(sizes, depth_weight, mar
     d = rng.uniform(-0.2, 0.2, 300)
     target = np.clip(d, -0.1, 0.15)
     w = rng.uniform(0.5, 2.0, 300)
-    settings = LostRangeTuning(weight=2.0, softness=0.05, temperature=0.02, band=0.1, depth_weight=depth_weight,
-                               margin=margin)
+    settings = LostRangeTuning(weight=2.0, softness=0.05, temperature=0.02, band=0.1, depth_weight=depth_weight)
     colliding, near = d <= 0, (d > 0) & (d < 0.1)
     _, grad, _ = surrogate_objective(theta, shapes, x, target, w, colliding, near, settings)
     h = 1e-6
@@ -56,7 +55,7 @@ def test_tuning_lowers_the_lost_range_on_a_known_answer_problem():
 
 def test_bad_tuning_settings_are_refused():
     for bad in ({"tune_iter": -1}, {"tune_softness": 0.0}, {"tune_temperature": -1.0}, {"tune_band": 0.0},
-                {"tune_depth_weight": -1.0}, {"tune_margin": -0.01}):
+                {"tune_depth_weight": -1.0}, {"tune_tangent_weight": -1.0}):
         with pytest.raises(InputError, match="lost-range tuning"):
             MLPApproximator((4,), **bad)
 

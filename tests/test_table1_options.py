@@ -177,12 +177,11 @@ def test_train_cli_mlp_tuning_flags(shoulder, tmp_path, capsys):
     assert main(base + ["-o", str(tmp_path / "bad.npz"), "--tune-iter", "-1"]) == 2
     assert "lost-range tuning" in capsys.readouterr().err
     notch = ["--tune-iter", "30", "--tune-temperature", "0.0005", "--tune-depth-weight", "1000", "--tune-band", "0.3",
-             "--tune-margin", "0.02", "--tune-tangent-weight", "0.1"]
+             "--tune-tangent-weight", "0.1"]
     assert main(base + ["-o", str(tmp_path / "notch.npz"), *notch]) == 0
     capsys.readouterr()
     c = load_approximator(tmp_path / "notch.npz")
-    assert (c.tune_temperature, c.tune_depth_weight, c.tune_band, c.tune_margin, c.tune_tangent_weight) == (
-        0.0005, 1000.0, 0.3, 0.02, 0.1)
+    assert (c.tune_temperature, c.tune_depth_weight, c.tune_band, c.tune_tangent_weight) == (0.0005, 1000.0, 0.3, 0.1)
     assert main(base + ["-o", str(tmp_path / "bad.npz"), "--tune-depth-weight", "-1"]) == 2
     assert "depth_weight" in capsys.readouterr().err
 

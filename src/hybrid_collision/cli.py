@@ -273,7 +273,7 @@ def _train_options(args) -> dict:
             options["architecture"] = args.architecture
         elif args.hidden:
             options["hidden"] = args.hidden
-        for key in ("max_iter", "tune_iter", "tune_temperature", "tune_depth_weight", "tune_band", "tune_margin",
+        for key in ("max_iter", "tune_iter", "tune_temperature", "tune_depth_weight", "tune_band",
                     "tune_tangent_weight", "n_restarts", "max_samples"):
             if getattr(args, key) is not None:
                 options[key] = getattr(args, key)
@@ -445,8 +445,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help="mlp: weight of the tuning's hinge on deeply lost free samples (default 0; [4,20,1]: 1000)")
     p.add_argument("--tune-band", type=float,
                    help="mlp: free samples with dS below this enter the tuning, rad (default 0.1; 3-D Solo12: 0.5)")
-    p.add_argument("--tune-margin", type=float,
-                   help="mlp: the tuning pushes free samples this far above the colliding maximum, rad (default 0)")
     p.add_argument("--tune-tangent-weight", type=float,
                    help="mlp: weight of the tuning's penalty on the fit's slope along the collision surface (default 0)")
     p.add_argument("--n-restarts", type=int, help="mlp: independent initialisations, best by lost-range proxy")

@@ -92,8 +92,7 @@ class MLPApproximator(Approximator):
         :mod:`~hybrid_collision.approximators.lost_range_tuning`): squared error + ``tune_weight`` ×
         a smooth count of the free samples (d < ``tune_band``) at or below a soft maximum
         (temperature ``tune_temperature``) of the colliding ones, logistic width ``tune_softness``,
-        + ``tune_depth_weight`` × a soft hinge on how far below it they lie; with ``tune_margin`` > 0
-        both terms count a free sample lost up to ``tune_margin`` above that maximum; with
+        + ``tune_depth_weight`` × a soft hinge on how far below it they lie; with
         ``tune_tangent_weight`` > 0, + that weight × the fit's mean squared derivative along the
         collision surface at the surface samples (:meth:`fit`'s ``surface`` and ``surface_normal``).
     refine_rounds: rounds of *boundary reweighting* after the first fit (0 = off). Each round
@@ -143,7 +142,6 @@ class MLPApproximator(Approximator):
         tune_temperature: float = 0.002,
         tune_band: float = 0.1,
         tune_depth_weight: float = 0.0,
-        tune_margin: float = 0.0,
         tune_tangent_weight: float = 0.0,
         refine_rounds: int = 0,
         refine_margin: float = 0.01,
@@ -169,7 +167,7 @@ class MLPApproximator(Approximator):
         self.tune_iter, self.tune_weight = int(tune_iter), float(tune_weight)
         self.tune_softness, self.tune_temperature, self.tune_band = (
             float(tune_softness), float(tune_temperature), float(tune_band))
-        self.tune_depth_weight, self.tune_margin = float(tune_depth_weight), float(tune_margin)
+        self.tune_depth_weight = float(tune_depth_weight)
         self.tune_tangent_weight = float(tune_tangent_weight)
         self.tuning  # validates the tuning settings
         self.refine_rounds = int(refine_rounds)
@@ -204,7 +202,7 @@ class MLPApproximator(Approximator):
     def tuning(self) -> LostRangeTuning:
         """The lost-range tuning settings (``tune_*`` parameters)."""
         return LostRangeTuning(self.tune_iter, self.tune_weight, self.tune_softness, self.tune_temperature,
-                               self.tune_band, self.tune_depth_weight, self.tune_margin, self.tune_tangent_weight)
+                               self.tune_band, self.tune_depth_weight, self.tune_tangent_weight)
 
     @property
     def _refine_iter(self) -> int:
