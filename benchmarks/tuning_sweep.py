@@ -16,7 +16,8 @@ more (3-D [6,48,18,1], 8000 tuning iterations: 0.72 % plain, 1.28 % searched), s
 ``--heldout OTHER.npz`` is a closer screen at the same speed: the plain shift raised to the fit's maximum over
 another sampling of the same pair (its surface samples and their colliding ends), a stand-in for the search's
 maximum over S between this dataset's samples. On the 3-D quick set, with the paper-size dataset as the other
-sampling, it lands 0.05–0.07 % below the search (1.33 against 1.38 %, 1.74 against 1.79 %, 0.96 against 1.02 %).
+sampling, it lands 0.05–0.09 % below the search (1.33 against 1.38 %, 1.74 against 1.79 %, 0.96 against 1.02 %,
+0.86 against 0.94 %).
 
 A variant is a JSON object of :class:`LostRangeTuning` fields, plus ``"label"`` and optionally
 ``"stages"``: a list of overrides run one after the other from the previous stage's weights.
