@@ -150,7 +150,7 @@ def fit_dataset(
             raise InputError("the Fourier approximator needs the dataset's grid: sample it with a grid")
         origin = [float(a[0]) for a in grid.axes]
         approx.fit_grid(np.asarray(grid.d, dtype=np.float64), origin=origin)
-    elif method == "mlp":
+    elif method == "mlp" and approx.tune_tangent_weight > 0:
         approx.fit(np.asarray(dataset.q, dtype=np.float64), np.asarray(dataset.d, dtype=np.float64),
                    surface=dataset.surface, surface_normal=dataset.surface_normal)
     else:
