@@ -28,11 +28,13 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 from threadpoolctl import threadpool_limits
+from tqdm.auto import tqdm
 
 from hybrid_collision.approximators import MLPApproximator, load_approximator
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
@@ -85,6 +87,8 @@ def main() -> None:
     ap.add_argument("--max-iter", type=int, default=3000, help="iterations of the base fit")
     ap.add_argument("--max-samples", type=int, default=50_000, help="MLPApproximator max_samples (table1 full 3-D: 150000)")
     ap.add_argument("--cache-dir", default="out/tuning_sweep")
+    ap.add_argument("--threads", type=int, default=1, help="threads of the tuning's passes (same result for any number)")
+    ap.add_argument("--jobs", type=int, default=1, help="processes of the search's collision checks")
     ap.add_argument("--plain", action="store_true",
                     help="screen: the plain shift instead of the search calibration (fast, not conservative)")
     ap.add_argument("--heldout", metavar="DATASET",
@@ -99,7 +103,7 @@ def main() -> None:
     cache = Path(args.cache_dir) / f"{Path(args.dataset).stem}_{args.hidden}_s{args.seed}_it{args.max_iter}_n{args.max_samples}.npz"
     base = base_fit(ds, hidden, args.seed, args.max_iter, args.max_samples, cache)
     screen = args.plain or args.heldout is not None
-    oracle = None if screen else dataset_oracle(ds)  # the screens need no collision checks
+    oracle = None if screen else dataset_oracle(ds, jobs=args.jobs)  # the screens need no collision checks
     calibration = {"search": False, "margin": "none"} if screen else None
     heldout = None
     if args.heldout is not None:
@@ -119,10 +123,12 @@ def main() -> None:
         approx = copy.deepcopy(base)
         t = time.perf_counter()
         w, b, n_iter = approx.weights_, approx.biases_, 0
-        with threadpool_limits(1):
-            for stage in stages:
-                w, b, n = tune_lost_range(w, b, x, target, d, weights, LostRangeTuning(**{**variant, **stage}),
-                                          tangents=tangents)
+        settings = [LostRangeTuning(**{**variant, **stage}) for stage in stages]
+        with threadpool_limits(1), tqdm(total=sum(s.iterations for s in settings), desc=f"tuning {label}",
+                                        file=sys.stderr, mininterval=30) as bar:
+            for setting in settings:
+                w, b, n = tune_lost_range(w, b, x, target, d, weights, setting, callback=lambda: bar.update(1),
+                                          tangents=tangents, threads=args.threads)
                 n_iter += n
         approx.weights_, approx.biases_ = w, b
         tune_s = time.perf_counter() - t

@@ -5,20 +5,24 @@ import pytest
 
 from hybrid_collision.approximators import MLPApproximator, calibrate_offset
 from hybrid_collision.approximators import synthetic as syn
-from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective
+from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective, tune_lost_range
+from hybrid_collision.approximators.network import BLOCK_ROWS
+from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.errors import InputError
 
 
 @pytest.mark.parametrize("depth_weight", [0.0, 5.0])
 @pytest.mark.parametrize("sizes", [(4, 6, 1), (4, 5, 3, 1)])
 def test_surrogate_gradient_matches_central_differences(sizes, depth_weight):
+    """On 2.5 row blocks, so the blocked passes (network.BLOCK_ROWS) are covered with a partial last one."""
     rng = np.random.default_rng(0)
     shapes = list(zip(sizes[:-1], sizes[1:]))
     theta = _pack([rng.normal(0, 0.7, s) for s in shapes], [rng.normal(0, 0.3, s[1]) for s in shapes])
-    x = rng.normal(size=(300, sizes[0]))
-    d = rng.uniform(-0.2, 0.2, 300)
+    n = int(2.5 * BLOCK_ROWS)
+    x = rng.normal(size=(n, sizes[0]))
+    d = rng.uniform(-0.2, 0.2, n)
     target = np.clip(d, -0.1, 0.15)
-    w = rng.uniform(0.5, 2.0, 300)
+    w = rng.uniform(0.5, 2.0, n)
     settings = LostRangeTuning(weight=2.0, softness=0.05, temperature=0.02, band=0.1, depth_weight=depth_weight)
     colliding, near = d <= 0, (d > 0) & (d < 0.1)
     _, grad, _ = surrogate_objective(theta, shapes, x, target, w, colliding, near, settings)
@@ -51,6 +55,21 @@ def test_tuning_lowers_the_lost_range_on_a_known_answer_problem():
     # the fit stays a distance: near the surface it follows dS
     near = np.abs(data.d) < 0.2
     assert np.sqrt(np.mean((tuned.predict_raw(data.q[near]) - data.d[near]) ** 2)) < 0.05
+
+
+def test_tuning_on_two_threads_gives_the_same_weights_bit_for_bit():
+    data = syn.sample_dataset(syn.solo_like_2d(), 3000, 600, seed=0)
+    base = MLPApproximator((8,), tune_iter=0, max_iter=100, seed=0).fit(data.q, data.d)
+    x, target, d, weights = base.training_set(data.q, data.d)
+    settings = LostRangeTuning(iterations=30, tangent_weight=0.5)
+    tangents = surface_tangents(base.features_, data.surface, data.surface_normal)
+    one, two = (tune_lost_range(base.weights_, base.biases_, x, target, d, weights, settings, tangents=tangents,
+                                threads=threads) for threads in (1, 2))
+    assert one[2] == two[2] == 30
+    for a, b in zip(one[0] + one[1], two[0] + two[1]):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(InputError, match="threads"):
+        tune_lost_range(base.weights_, base.biases_, x, target, d, weights, settings, tangents=tangents, threads=0)
 
 
 def test_bad_tuning_settings_are_refused():

@@ -6,6 +6,7 @@ import pytest
 from hybrid_collision.approximators import MLPApproximator
 from hybrid_collision.approximators import synthetic as syn
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective
+from hybrid_collision.approximators.network import BLOCK_ROWS
 from hybrid_collision.approximators.tangent_penalty import surface_tangents, tangent_basis, tangent_penalty
 from hybrid_collision.errors import InputError
 
@@ -47,7 +48,8 @@ def test_surrogate_gradient_with_the_tangent_term_matches_central_differences(si
     theta = _pack([rng.normal(0, 0.7, s) for s in shapes], [rng.normal(0, 0.3, s[1]) for s in shapes])
     x = rng.normal(size=(200, sizes[0]))
     d = rng.uniform(-0.2, 0.2, 200)
-    tangents = (rng.normal(size=(60, sizes[0])), rng.normal(size=(60, sizes[0])))
+    n_surface = int(1.5 * BLOCK_ROWS)  # two row blocks, the last one partial
+    tangents = (rng.normal(size=(n_surface, sizes[0])), rng.normal(size=(n_surface, 2, sizes[0])))
     settings = LostRangeTuning(softness=0.05, temperature=0.02, band=0.1, depth_weight=5.0, tangent_weight=0.7)
     args = (shapes, x, np.clip(d, -0.1, 0.15), rng.uniform(0.5, 2.0, 200), d <= 0, (d > 0) & (d < 0.1), settings,
             tangents)

@@ -21,6 +21,8 @@ unchanged — the tuning only moves the fit, it proves nothing.
 
 from __future__ import annotations
 
+from concurrent.futures import Executor, ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Callable
 
@@ -28,6 +30,7 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.special import expit, logsumexp
 
+from hybrid_collision.approximators.network import map_blocks, mlp_forward, sum_in_order
 from hybrid_collision.approximators.tangent_penalty import tangent_penalty
 from hybrid_collision.errors import InputError
 
@@ -78,20 +81,17 @@ def surrogate_objective(
     near: np.ndarray,
     settings: LostRangeTuning,
     tangents: tuple[np.ndarray, np.ndarray] | None = None,
+    pool: Executor | None = None,
 ) -> tuple[float, np.ndarray, float]:
     """J(θ), ∂J/∂θ and the soft lost fraction (module doc) of the MLP with flat parameters θ.
 
     ``colliding``: the samples with d ≤ 0; ``near``: the free samples in the band; ``tangents``:
     the surface rows and directions of :func:`~hybrid_collision.approximators.tangent_penalty.surface_tangents`
-    (used when ``settings.tangent_weight`` > 0).
+    (used when ``settings.tangent_weight`` > 0). ``pool``: threads for the blocks of rows (the result
+    does not depend on their number).
     """
     weights, biases = _unpack(theta, shapes)
-    acts = [x]
-    h = x
-    for w, b in zip(weights[:-1], biases[:-1]):
-        h = np.tanh(h @ w + b)
-        acts.append(h)
-    f = (h @ weights[-1] + biases[-1])[:, 0]
+    f = np.concatenate(map_blocks(lambda rows: mlp_forward(x[rows], weights, biases)[0], len(x), pool))
     n = len(f)
     resid = f - target
     loss = float(np.sum(sample_weight * resid * resid) / n)
@@ -109,16 +109,20 @@ def surrogate_objective(
     g_f[colliding] += d_near.sum() * np.exp((f_coll - tau) / settings.temperature)
     loss += settings.weight * lost + settings.depth_weight * depth
 
-    grads: list[np.ndarray] = []
-    g = g_f[:, None]
-    for layer in range(len(weights) - 1, -1, -1):
-        grads.append(g.sum(axis=0))
-        grads.append((acts[layer].T @ g).ravel())
-        if layer:
-            g = (g @ weights[layer].T) * (1.0 - acts[layer] ** 2)
-    grad = np.concatenate(grads[::-1])
+    def backward(rows: slice) -> list[np.ndarray]:  # the forward pass again, so a block's activations stay in cache
+        acts = mlp_forward(x[rows], weights, biases)[1]
+        g = g_f[rows, None]
+        grads = []
+        for layer in range(len(weights) - 1, -1, -1):
+            grads += [g.sum(axis=0), acts[layer].T @ g]
+            if layer:
+                g = (g @ weights[layer].T) * (1.0 - acts[layer] ** 2)
+        return grads
+
+    parts = sum_in_order(map_blocks(backward, len(x), pool))
+    grad = _pack(parts[-1::-2], parts[-2::-2])
     if settings.tangent_weight:
-        penalty, grad_w, grad_b = tangent_penalty(weights, biases, *tangents)
+        penalty, grad_w, grad_b = tangent_penalty(weights, biases, *tangents, pool=pool)
         loss += settings.tangent_weight * penalty
         grad += settings.tangent_weight * _pack(grad_w, grad_b)
     return loss, grad, lost
@@ -134,9 +138,11 @@ def tune_lost_range(
     settings: LostRangeTuning,
     callback: Callable[[], None] | None = None,
     tangents: tuple[np.ndarray, np.ndarray] | None = None,
+    threads: int = 1,
 ) -> tuple[list[np.ndarray], list[np.ndarray], int]:
     """L-BFGS on J from the fitted weights (features ``x``, clipped ``target``, signed distances ``d``;
-    ``tangents`` as in :func:`surrogate_objective`, required when ``settings.tangent_weight`` > 0).
+    ``tangents`` as in :func:`surrogate_objective`, required when ``settings.tangent_weight`` > 0),
+    its passes over the rows on ``threads`` threads (the same result for any number).
 
     Returns the tuned weights, biases and the iterations run (0 without both labels in ``d``).
     """
@@ -149,13 +155,16 @@ def tune_lost_range(
                          "(fit(q, d, surface=..., surface_normal=...)); or set the tangent weight to 0")
     shapes = [w.shape for w in weights]
     sw = np.ones(len(target)) if sample_weight is None else sample_weight / sample_weight.mean()
-    res = minimize(
-        lambda th: surrogate_objective(th, shapes, x, target, sw, colliding, near, settings, tangents)[:2],
-        _pack(weights, biases),
-        jac=True,
-        method="L-BFGS-B",
-        options={"maxiter": settings.iterations, "gtol": 1e-12, "ftol": 1e-15},
-        callback=None if callback is None else (lambda _: callback()),
-    )
+    if threads < 1:
+        raise InputError(f"the tuning needs threads >= 1, got {threads!r}")
+    with ThreadPoolExecutor(threads) if threads > 1 else nullcontext() as pool:
+        res = minimize(
+            lambda th: surrogate_objective(th, shapes, x, target, sw, colliding, near, settings, tangents, pool)[:2],
+            _pack(weights, biases),
+            jac=True,
+            method="L-BFGS-B",
+            options={"maxiter": settings.iterations, "gtol": 1e-12, "ftol": 1e-15},
+            callback=None if callback is None else (lambda _: callback()),
+        )
     tuned_w, tuned_b = _unpack(res.x, shapes)
     return tuned_w, tuned_b, int(res.nit)

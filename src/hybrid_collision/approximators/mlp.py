@@ -22,6 +22,7 @@ from tqdm.auto import tqdm
 
 from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
+from hybrid_collision.approximators.network import mlp_forward
 from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.approximators.training import subsample_saturated, surface_weights
 from hybrid_collision.errors import InputError, ModelFileError
@@ -359,14 +360,7 @@ class MLPApproximator(Approximator):
         return weights, biases
 
     # -- evaluation -----------------------------------------------------------------------
-    @staticmethod
-    def _forward(x, weights, biases) -> tuple[np.ndarray, list[np.ndarray]]:
-        acts = []
-        h = x
-        for w, b in zip(weights[:-1], biases[:-1]):
-            h = np.tanh(h @ w + b)
-            acts.append(h)
-        return (h @ weights[-1] + biases[-1])[:, 0], acts
+    _forward = staticmethod(mlp_forward)
 
     def _raw(self, q):
         return self._forward(self.features_.transform(q), self.weights_, self.biases_)[0]
@@ -374,7 +368,7 @@ class MLPApproximator(Approximator):
     def _raw_and_grad(self, q):
         out, acts = self._forward(self.features_.transform(q), self.weights_, self.biases_)
         g = np.broadcast_to(self.weights_[-1][:, 0], acts[-1].shape)
-        for w, h in zip(self.weights_[-2::-1], acts[::-1]):
+        for w, h in zip(self.weights_[-2::-1], acts[:0:-1]):
             g = (g * (1.0 - h * h)) @ w.T
         return out, self.features_.chain(q, g)
 
