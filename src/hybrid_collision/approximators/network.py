@@ -14,8 +14,9 @@ T = TypeVar("T")
 BLOCK_ROWS = 1024
 
 
-def row_blocks(n: int, size: int = BLOCK_ROWS) -> list[slice]:
-    """Consecutive slices of at most ``size`` rows covering ``range(n)``."""
+def row_blocks(n: int, size: int | None = None) -> list[slice]:
+    """Consecutive slices of at most ``size`` rows (default :data:`BLOCK_ROWS`) covering ``range(n)``."""
+    size = BLOCK_ROWS if size is None else size
     return [slice(i, min(i + size, n)) for i in range(0, max(n, 1), size)]
 
 
