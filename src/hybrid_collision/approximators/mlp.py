@@ -96,6 +96,8 @@ class MLPApproximator(Approximator):
         + ``tune_depth_weight`` × a soft hinge on how far below it they lie; with
         ``tune_tangent_weight`` > 0, + that weight × the fit's mean squared derivative along the
         collision surface at the surface samples (:meth:`fit`'s ``surface`` and ``surface_normal``).
+    tune_threads: threads of the tuning's passes over the rows (the same model for any number; the
+        squared-error fit stays on one thread).
     refine_rounds: rounds of *boundary reweighting* after the first fit (0 = off). Each round
         takes the conservative threshold τ = max prediction over the d ≤ 0 samples, marks every
         sample on the wrong side of τ ± ``refine_margin`` (colliding with prediction > τ − margin,
@@ -144,6 +146,7 @@ class MLPApproximator(Approximator):
         tune_band: float = 0.1,
         tune_depth_weight: float = 0.0,
         tune_tangent_weight: float = 0.0,
+        tune_threads: int = 1,
         refine_rounds: int = 0,
         refine_margin: float = 0.01,
         refine_factor: float = 3.0,
@@ -171,6 +174,9 @@ class MLPApproximator(Approximator):
         self.tune_depth_weight = float(tune_depth_weight)
         self.tune_tangent_weight = float(tune_tangent_weight)
         self.tuning  # validates the tuning settings
+        self.tune_threads = int(tune_threads)
+        if self.tune_threads < 1 or self.tune_threads != tune_threads:
+            raise InputError(f"tune_threads must be a positive whole number, got {tune_threads!r}")
         self.refine_rounds = int(refine_rounds)
         self.refine_margin = float(refine_margin)
         self.refine_factor = float(refine_factor)
@@ -285,7 +291,7 @@ class MLPApproximator(Approximator):
                 weights, biases = self._fold(reg, mu, sigma)
                 weights, biases, n_tune = tune_lost_range(
                     weights, biases, x[tr], t[tr], d[tr], sw_tr, self.tuning, callback=lambda: bar.update(1),
-                    tangents=tangents,
+                    tangents=tangents, threads=self.tune_threads,
                 )
                 bar.update(self.tuning.iterations - n_tune)
                 n_iter += n_tune
