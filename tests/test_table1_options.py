@@ -197,7 +197,7 @@ def test_row_options_layering():
 
     row = next(r for r in ROWS if r.pair == "solo12_3d" and r.options.get("hidden") == [48, 18])
     full = _row_options(row, False, None)
-    assert full == {**row.options, **FULL_OPTIONS["solo12_3d"]["mlp"]} and full["hidden"] == [48, 18]
+    assert full == {**row.options, **FULL_OPTIONS["solo12_3d"]["mlp"], **row.full_options} and full["hidden"] == [48, 18]
     assert _row_options(row, True, None) == {**row.options, **QUICK_OPTIONS["solo12_3d"]["mlp"]}
     mine = _row_options(row, False, {"mlp": {"max_iter": 7, "hidden": [5]}, "svr": {"C": 1.0}})
     assert mine["max_iter"] == 7 and mine["hidden"] == [5] and "C" not in mine

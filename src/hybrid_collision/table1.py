@@ -104,6 +104,11 @@ WIDE_BAND = {"tune_band": 0.5}
 #: Too slow for ``--quick`` (quick set: 2.39 → 1.79 % with the search, 154 s of tuning).
 LONG_NOTCH_TUNING = {**NOTCH_TUNING, "tune_iter": 8000}
 
+#: 3-D [6,48,18,1], full run only: 8000 tuning iterations with the tangent penalty (β = 1), which keeps the long
+#: tuning from rising between the surface samples. Paper's sizes, the table's own dataset (seed 0) and base fit:
+#: 0.709 → 0.441 % (offset 0.019 → 0.008 rad, RMSE near 0.110 → 0.093); 4383 s of tuning on 2 threads.
+TANGENT_TUNING = {"tune_iter": 8000, "tune_tangent_weight": 1.0}
+
 ROWS: tuple[RowSpec, ...] = (
     RowSpec("solo12_2d", "svr", "313 SV", {"n_train": 2000, "n_support": 313}, figure="fig6"),
     RowSpec("solo12_2d", "svr", "47 SV", {"n_train": 2000, "n_support": 47}),
@@ -113,7 +118,7 @@ ROWS: tuple[RowSpec, ...] = (
     RowSpec("solo12_2d", "mlp", "[4,8,1]", {"hidden": [8]}, figure="fig5"),
     RowSpec("solo12_2d", "mlp", "[4,20,1]", {"hidden": [20], **NOTCH_TUNING}, quick_options={"tune_iter": 8000}),
     RowSpec("solo12_3d", "mlp", "[6,18,1]", {"hidden": [18], **WIDE_BAND}, full_options=LONG_NOTCH_TUNING),
-    RowSpec("solo12_3d", "mlp", "[6,48,18,1]", {"hidden": [48, 18], **WIDE_BAND}),
+    RowSpec("solo12_3d", "mlp", "[6,48,18,1]", {"hidden": [48, 18], **WIDE_BAND}, full_options=TANGENT_TUNING),
     RowSpec("talos", "mlp", "[3,18,1]", {"hidden": [18]}),
 )
 
@@ -138,7 +143,7 @@ QUICK_OPTIONS: dict[str, dict[str, dict]] = {
 }
 
 #: Full mode: the 3-D Solo12 rows train 2000 + 1500 L-BFGS iterations on at most 150 000 samples
-#: (every near-surface sample is kept; [6,18,1] tunes 8000, ``LONG_NOTCH_TUNING``): the recipe measured at the
+#: (every near-surface sample is kept; both rows tune 8000, ``LONG_NOTCH_TUNING`` / ``TANGENT_TUNING``): the recipe measured at the
 #: paper's sizes (benchmarks/approximator_probe.md). With 1500 for both: 2550 s and 5652 s for the two rows side
 #: by side in the full run.
 FULL_OPTIONS: dict[str, dict[str, dict]] = {

@@ -10,7 +10,7 @@ import numpy as np
 T = TypeVar("T")
 
 #: rows per block of the network passes: a block's activations stay in the CPU cache (on 470k rows
-#: and [6,48,18,1] one unblocked pass allocates ~0.3 GB of temporaries per layer)
+#: and [6,48,18,1] one unblocked pass allocates ~0.2 GB per layer)
 BLOCK_ROWS = 1024
 
 
