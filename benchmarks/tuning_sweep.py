@@ -88,7 +88,6 @@ def main() -> None:
     ap.add_argument("--max-samples", type=int, default=50_000, help="MLPApproximator max_samples (table1 full 3-D: 150000)")
     ap.add_argument("--cache-dir", default="out/tuning_sweep")
     ap.add_argument("--threads", type=int, default=1, help="threads of the tuning's passes (same result for any number)")
-    ap.add_argument("--jobs", type=int, default=1, help="processes of the search's collision checks")
     ap.add_argument("--plain", action="store_true",
                     help="screen: the plain shift instead of the search calibration (fast, not conservative)")
     ap.add_argument("--heldout", metavar="DATASET",
@@ -103,7 +102,7 @@ def main() -> None:
     cache = Path(args.cache_dir) / f"{Path(args.dataset).stem}_{args.hidden}_s{args.seed}_it{args.max_iter}_n{args.max_samples}.npz"
     base = base_fit(ds, hidden, args.seed, args.max_iter, args.max_samples, cache)
     screen = args.plain or args.heldout is not None
-    oracle = None if screen else dataset_oracle(ds, jobs=args.jobs)  # the screens need no collision checks
+    oracle = None if screen else dataset_oracle(ds)  # the screens need no collision checks
     calibration = {"search": False, "margin": "none"} if screen else None
     heldout = None
     if args.heldout is not None:

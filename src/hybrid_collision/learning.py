@@ -108,9 +108,9 @@ def resolve_options(method: str, options: dict | None) -> dict:
     return opts
 
 
-def dataset_oracle(dataset, jobs: int = 1):
+def dataset_oracle(dataset):
     """Exact collision check ``q (N, k) → bool (N,)`` rebuilt from a dataset's ``meta`` (robot
-    source, bodies, joints, box, rest pose), for the calibration search; on ``jobs`` processes."""
+    source, bodies, joints, box, rest pose), for the calibration search."""
     from hybrid_collision.robot import load_robot
 
     meta = dataset.meta
@@ -127,7 +127,7 @@ def dataset_oracle(dataset, jobs: int = 1):
             f"the dataset's meta lacks {exc} to rebuild its collision checker; train with search=False "
             "(`--no-search`) or re-sample the dataset"
         ) from None
-    return CollisionOracle(pair, jobs=jobs).in_collision
+    return CollisionOracle(pair).in_collision
 
 
 def train_file(

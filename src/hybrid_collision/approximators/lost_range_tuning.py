@@ -146,6 +146,8 @@ def tune_lost_range(
 
     Returns the tuned weights, biases and the iterations run (0 without both labels in ``d``).
     """
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise InputError(f"the tuning needs a whole number of threads >= 1, got {threads!r}")
     colliding = d <= 0.0
     near = ~colliding & (d < settings.band)
     if settings.iterations == 0 or colliding.all() or not near.any():
@@ -155,8 +157,6 @@ def tune_lost_range(
                          "(fit(q, d, surface=..., surface_normal=...)); or set the tangent weight to 0")
     shapes = [w.shape for w in weights]
     sw = np.ones(len(target)) if sample_weight is None else sample_weight / sample_weight.mean()
-    if threads < 1:
-        raise InputError(f"the tuning needs threads >= 1, got {threads!r}")
     with ThreadPoolExecutor(threads) if threads > 1 else nullcontext() as pool:
         res = minimize(
             lambda th: surrogate_objective(th, shapes, x, target, sw, colliding, near, settings, tangents, pool)[:2],

@@ -174,9 +174,9 @@ class MLPApproximator(Approximator):
         self.tune_depth_weight = float(tune_depth_weight)
         self.tune_tangent_weight = float(tune_tangent_weight)
         self.tuning  # validates the tuning settings
-        self.tune_threads = int(tune_threads)
-        if self.tune_threads < 1 or self.tune_threads != tune_threads:
+        if isinstance(tune_threads, bool) or not isinstance(tune_threads, (int, np.integer)) or tune_threads < 1:
             raise InputError(f"tune_threads must be a positive whole number, got {tune_threads!r}")
+        self.tune_threads = int(tune_threads)
         self.refine_rounds = int(refine_rounds)
         self.refine_margin = float(refine_margin)
         self.refine_factor = float(refine_factor)
