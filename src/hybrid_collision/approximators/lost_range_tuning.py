@@ -33,6 +33,7 @@ from scipy.special import expit, logsumexp
 from hybrid_collision.approximators.network import map_blocks, mlp_forward, sum_in_order
 from hybrid_collision.approximators.tangent_penalty import tangent_penalty
 from hybrid_collision.errors import InputError
+from hybrid_collision.validation import positive_int
 
 
 @dataclass(frozen=True)
@@ -146,8 +147,7 @@ def tune_lost_range(
 
     Returns the tuned weights, biases and the iterations run (0 without both labels in ``d``).
     """
-    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
-        raise InputError(f"the tuning needs a whole number of threads >= 1, got {threads!r}")
+    threads = positive_int(threads, "the tuning's threads")
     colliding = d <= 0.0
     near = ~colliding & (d < settings.band)
     if settings.iterations == 0 or colliding.all() or not near.any():

@@ -26,7 +26,7 @@ from hybrid_collision.approximators.network import mlp_forward
 from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.approximators.training import subsample_saturated, surface_weights
 from hybrid_collision.errors import InputError, ModelFileError
-from hybrid_collision.validation import as_finite_array
+from hybrid_collision.validation import as_finite_array, positive_int
 
 SELECTIONS = ("conservative", "rmse")
 
@@ -174,9 +174,7 @@ class MLPApproximator(Approximator):
         self.tune_depth_weight = float(tune_depth_weight)
         self.tune_tangent_weight = float(tune_tangent_weight)
         self.tuning  # validates the tuning settings
-        if isinstance(tune_threads, bool) or not isinstance(tune_threads, (int, np.integer)) or tune_threads < 1:
-            raise InputError(f"tune_threads must be a positive whole number, got {tune_threads!r}")
-        self.tune_threads = int(tune_threads)
+        self.tune_threads = positive_int(tune_threads, "tune_threads")
         self.refine_rounds = int(refine_rounds)
         self.refine_margin = float(refine_margin)
         self.refine_factor = float(refine_factor)
