@@ -356,8 +356,9 @@ def test_fourier_bad_input():
         FourierApproximator(10).fit(grid, np.zeros(64), sample_weight=np.ones(64))
     with pytest.raises(hc.InputError, match="every joint periodic"):
         FourierApproximator(10, periodic=(True, False), box=[[-math.pi, math.pi], [0, 1]])
-    with pytest.raises(hc.InputError, match="positive integer"):
-        FourierApproximator(0)
+    for bad in (0, 2.5, "8"):
+        with pytest.raises(hc.InputError, match="n_coefficients must be a positive integer"):
+            FourierApproximator(bad)
 
 
 def test_bad_input_names_the_culprit(fitted, data2d):

@@ -81,8 +81,11 @@ def test_pickle_and_jobs(solo):
 
 def test_bad_input(solo):
     pair = solo12_shoulder(solo, "FL", 2)
-    with pytest.raises(InputError, match="jobs"):
-        CollisionOracle(pair, jobs=0)
+    for bad in (0, 1.5, "2", True):
+        with pytest.raises(InputError, match="jobs must be a positive integer"):
+            CollisionOracle(pair, jobs=bad)
+    with pytest.raises(InputError, match="chunk_size must be a positive integer"):
+        CollisionOracle(pair, chunk_size=-1)
     oracle = CollisionOracle(pair)
     with pytest.raises(InputError, match="NaN"):
         oracle.in_collision([[0.0, np.nan]])

@@ -9,7 +9,7 @@ import pytest
 from hybrid_collision.approximators import calibrate_offset, load_approximator
 from hybrid_collision.approximators.calibration import CalibrationSettings
 from hybrid_collision.cli import main
-from hybrid_collision.errors import ConfigError
+from hybrid_collision.errors import ConfigError, InputError
 from hybrid_collision.learning import pair_oracle, train_pair
 from hybrid_collision.table1 import PAIRS, run_table1, train_file
 
@@ -148,6 +148,9 @@ def test_table1_bad_pairs_and_search_rows(tmp_path):
         run_table1(out_dir=tmp_path / "t", pairs=[])
     with pytest.raises(ConfigError, match="'talos:gp'"):
         run_table1(out_dir=tmp_path / "t", search=["talos:gp"])
+    for bad in (0, 1.5):
+        with pytest.raises(InputError, match="jobs must be a positive integer"):
+            run_table1(out_dir=tmp_path / "t", jobs=bad)
     assert not (tmp_path / "t").exists()  # checked before anything is written
 
 

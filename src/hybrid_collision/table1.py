@@ -31,8 +31,9 @@ from typing import Callable
 
 import numpy as np
 
-from hybrid_collision.errors import ConfigError, HybridCollisionError, InputError
+from hybrid_collision.errors import ConfigError, HybridCollisionError
 from hybrid_collision.learning import dataset_oracle, resolve_options, train_file  # noqa: F401  (re-exported)
+from hybrid_collision.validation import positive_int
 
 __all__ = ["PAIRS", "ROWS", "FULL_SIZES", "QUICK_SIZES", "PairSpec", "RowSpec", "Sizes", "run_table1",
            "select_pairs", "table1_markdown", "train_file"]
@@ -389,8 +390,7 @@ def run_table1(
     from hybrid_collision.learning import sample_pair
 
     start = time.perf_counter()
-    if int(jobs) != jobs or jobs < 1:
-        raise InputError(f"jobs must be a positive integer, got {jobs!r}")
+    positive_int(jobs, "jobs")
     pair_sizes = _sizes(quick, sizes)
     pairs = select_pairs(pairs)
     specs = tuple(r for r in ROWS if r.pair in pairs)

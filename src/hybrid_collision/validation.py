@@ -30,5 +30,5 @@ def as_finite_array(x, name: str, last_dim: int | tuple[int, ...] | None = None)
 def positive_int(value, name: str) -> int:
     """``value`` as an int if it is a whole number ≥ 1 (not a bool or a float); else an :class:`InputError` naming it."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise InputError(f"{name} must be a positive whole number, got {value!r}")
+        raise InputError(f"{name} must be a positive integer, got {value!r}")
     return int(value)

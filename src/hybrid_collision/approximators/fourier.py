@@ -26,6 +26,7 @@ import numpy as np
 
 from hybrid_collision.approximators.base import Approximator
 from hybrid_collision.errors import InputError, ModelFileError
+from hybrid_collision.validation import positive_int
 
 _BLOCK = 8192
 _GRID_TOL = 1e-9
@@ -38,9 +39,7 @@ class FourierApproximator(Approximator):
 
     def __init__(self, n_coefficients: int = 112, *, periodic=None, box=None):
         super().__init__(periodic=periodic, box=box)
-        if isinstance(n_coefficients, bool) or int(n_coefficients) != n_coefficients or n_coefficients < 1:
-            raise InputError(f"n_coefficients must be a positive integer, got {n_coefficients!r}")
-        self.n_coefficients = int(n_coefficients)
+        self.n_coefficients = positive_int(n_coefficients, "n_coefficients")
         if self.periodic is not None and not all(self.periodic):
             raise InputError("the Fourier approximator needs every joint periodic (box width 2π); use mlp or svr")
         self.frequencies_ = np.zeros((0, 0), dtype=np.int64)

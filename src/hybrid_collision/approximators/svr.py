@@ -21,6 +21,7 @@ from threadpoolctl import threadpool_limits
 
 from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
 from hybrid_collision.errors import InputError, ModelFileError
+from hybrid_collision.validation import positive_int
 
 #: rows per block when evaluating the kernel (bounds memory to ~block × n_SV × m doubles)
 _BLOCK = 4096
@@ -80,9 +81,7 @@ class SVRApproximator(Approximator):
             raise InputError(f"gamma must be a positive number, got {gamma!r}")
         if self.n_train is not None and self.n_train < 2:
             raise InputError(f"n_train must be ≥ 2 or None, got {n_train!r}")
-        if n_support is not None and (isinstance(n_support, bool) or int(n_support) != n_support or n_support < 1):
-            raise InputError(f"n_support must be a positive integer or None, got {n_support!r}")
-        self.n_support = None if n_support is None else int(n_support)
+        self.n_support = None if n_support is None else positive_int(n_support, "n_support")
         self.n_support_rtol = float(n_support_rtol)
         self.n_support_max_fits = int(n_support_max_fits)
         if not (0 <= self.n_support_rtol < 1 and math.isfinite(self.n_support_rtol)):

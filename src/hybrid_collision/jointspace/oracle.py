@@ -17,6 +17,7 @@ import pinocchio as pin
 from hybrid_collision.errors import InputError
 from hybrid_collision.jointspace.pair import JointSpacePair
 from hybrid_collision.robot import load_robot
+from hybrid_collision.validation import positive_int
 
 #: Configurations per chunk sent to a worker (fixed: results never depend on ``jobs``).
 CHUNK_SIZE = 4096
@@ -103,13 +104,9 @@ class CollisionOracle:
     def __init__(self, pair: JointSpacePair, jobs: int = 1, chunk_size: int = CHUNK_SIZE):
         if not isinstance(pair, JointSpacePair):
             raise InputError(f"pair must be a JointSpacePair, got {type(pair).__name__}")
-        if int(jobs) != jobs or jobs < 1:
-            raise InputError(f"jobs must be a positive integer, got {jobs!r}")
-        if int(chunk_size) != chunk_size or chunk_size < 1:
-            raise InputError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+        self.jobs = positive_int(jobs, "jobs")
+        self.chunk_size = positive_int(chunk_size, "chunk_size")
         self.pair = pair
-        self.jobs = int(jobs)
-        self.chunk_size = int(chunk_size)
         self.calls = 0
         self.distance_calls = 0
         self.progress = None  # optional tqdm bar, advanced by the number of configurations checked
