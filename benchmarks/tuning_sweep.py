@@ -21,6 +21,8 @@ sampling, it lands 0.05–0.09 % below the search (1.33 against 1.38 %, 1.74 aga
 
 A variant is a JSON object of :class:`LostRangeTuning` fields, plus ``"label"`` and optionally
 ``"stages"``: a list of overrides run one after the other from the previous stage's weights.
+``--save-dir DIR`` keeps each variant's tuned and calibrated model as ``DIR/<label>.npz`` (an approximator file,
+``load_approximator``), so a long run can be inspected or reused later.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from hybrid_collision.approximators.pipeline import _box_periodic, calibrate_on_
 from hybrid_collision.jointspace.dataset import load_dataset
 from hybrid_collision.jointspace.grid import grid_points
 from hybrid_collision.learning import dataset_oracle
+from hybrid_collision.table1 import _slug
 
 
 def base_fit(ds, hidden: tuple[int, ...], seed: int, max_iter: int, max_samples: int, cache: Path) -> MLPApproximator:
@@ -92,8 +95,12 @@ def main() -> None:
                     help="screen: the plain shift instead of the search calibration (fast, not conservative)")
     ap.add_argument("--heldout", metavar="DATASET",
                     help="screen: the plain shift raised to the max over this other sampling's surface (no search)")
+    ap.add_argument("--save-dir", metavar="DIR", help="write each variant's tuned, calibrated model to DIR/<label>.npz")
     args = ap.parse_args()
     variants = [parse_variant(spec) for spec in args.variants]
+    labels = [_slug(str(v.get("label", spec))) for spec, v in zip(args.variants, variants)]
+    if args.save_dir is not None and len(set(labels)) < len(labels):
+        raise SystemExit(f"--save-dir needs a distinct label per variant (file names {labels}); add \"label\" to each")
 
     ds = load_dataset(args.dataset)
     if ds.grid is None:
@@ -144,6 +151,10 @@ def main() -> None:
             "rmse_near": round(m.rmse_near, 4), "tune_iterations": n_iter, "tune_s": round(tune_s, 1),
             "calibration_s": round(time.perf_counter() - t, 1),
         }), flush=True)
+        if args.save_dir is not None:
+            path = Path(args.save_dir) / f"{_slug(str(label))}.npz"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            approx.save(path)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,15 @@
-"""benchmarks/tuning_sweep.py: a bad variant is refused, naming the key or value and the valid ones."""
+"""benchmarks/tuning_sweep.py: a bad variant is refused, naming the key or value and the valid ones;
+``--save-dir`` keeps the very model whose figures it prints."""
 
 import importlib.util
+import json
+import sys
 from pathlib import Path
 
 import pytest
 
+from hybrid_collision.approximators import load_approximator
+from hybrid_collision.approximators.pipeline import grid_metrics
 from hybrid_collision.errors import InputError
 
 _PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "tuning_sweep.py"
@@ -33,3 +38,26 @@ def test_bad_variant_is_named(spec, words):
 def test_bad_value_is_an_input_error():
     with pytest.raises(InputError, match="softness > 0"):
         sweep.parse_variant('{"softness": -1}')
+
+
+def test_save_dir_keeps_the_measured_model(solo12, solo12_config, tmp_path, monkeypatch, capsys):
+    from hybrid_collision.learning import sample_pair
+
+    pair = solo12_config.joint_space_pair("base_link:FL_UPPER_LEG")
+    path = tmp_path / "ds.npz"
+    ds = sample_pair(solo12, pair, seed=2, n_random=1500, n_surface=300, grid_resolution=25)
+    ds.save(path)
+    argv = ["tuning_sweep.py", str(path), "--hidden", "6", "--max-iter", "60", "--plain",
+            "--cache-dir", str(tmp_path / "cache"), "--save-dir", str(tmp_path / "models"),
+            '{"label": "a b", "iterations": 20}', '{"label": "short", "iterations": 5, "tangent_weight": 1.0}']
+    monkeypatch.setattr(sys, "argv", argv)
+    sweep.main()
+    printed = [json.loads(line) for line in capsys.readouterr().out.splitlines() if '"label"' in line]
+    assert [p["label"] for p in printed] == ["a b", "short"]
+    for row, name in zip(printed, ("a-b", "short")):
+        model = load_approximator(tmp_path / "models" / f"{name}.npz")
+        assert round(model.offset, 4) == row["offset"]
+        assert round(grid_metrics(model, ds.grid).lost_range_pct, 4) == row["lost_range_pct"]
+    monkeypatch.setattr(sys, "argv", argv[:-2] + ['{"label": "x"}', '{"label": "X"}'])
+    with pytest.raises(SystemExit, match="distinct label"):
+        sweep.main()
