@@ -98,9 +98,9 @@ def main() -> None:
     ap.add_argument("--save-dir", metavar="DIR", help="write each variant's tuned, calibrated model to DIR/<label>.npz")
     args = ap.parse_args()
     variants = [parse_variant(spec) for spec in args.variants]
-    labels = [_slug(str(v.get("label", spec))) for spec, v in zip(args.variants, variants)]
-    if args.save_dir is not None and len(set(labels)) < len(labels):
-        raise SystemExit(f"--save-dir needs a distinct label per variant (file names {labels}); add \"label\" to each")
+    file_names = [_slug(str(v.get("label", spec))) for spec, v in zip(args.variants, variants)]
+    if args.save_dir is not None and len(set(file_names)) < len(file_names):
+        raise SystemExit(f"--save-dir needs a distinct label per variant (file names {file_names}); add \"label\" to each")
 
     ds = load_dataset(args.dataset)
     if ds.grid is None:
@@ -123,7 +123,7 @@ def main() -> None:
     grid_q, free = grid_points(ds.grid.axes), ~np.asarray(ds.grid.in_collision, dtype=bool).ravel()
     tangents = surface_tangents(base.features_, ds.surface, ds.surface_normal)  # for tangent_weight > 0
 
-    for spec, variant in zip(args.variants, variants):
+    for spec, variant, file_name in zip(args.variants, variants, file_names):
         label = variant.pop("label", spec)
         stages = variant.pop("stages", [{}])
         approx = copy.deepcopy(base)
@@ -152,7 +152,7 @@ def main() -> None:
             "calibration_s": round(time.perf_counter() - t, 1),
         }), flush=True)
         if args.save_dir is not None:
-            path = Path(args.save_dir) / f"{_slug(str(label))}.npz"
+            path = Path(args.save_dir) / f"{file_name}.npz"
             path.parent.mkdir(parents=True, exist_ok=True)
             approx.save(path)
 
