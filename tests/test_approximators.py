@@ -361,6 +361,14 @@ def test_fourier_bad_input():
             FourierApproximator(bad)
 
 
+@pytest.mark.parametrize("name", ["max_iter", "n_restarts", "chunk", "max_samples"])
+def test_mlp_counts_must_be_positive_integers(name):
+    """A fractional or text count is refused, not truncated (int(2.5) = 2) or left to a ValueError."""
+    for bad in (0, 2.5, "8", True):
+        with pytest.raises(hc.InputError, match=f"{name}.* must be a positive integer"):
+            MLPApproximator((4,), **{name: bad})
+
+
 def test_bad_input_names_the_culprit(fitted, data2d):
     approx = fitted["mlp-1"]
     with pytest.raises(hc.InputError, match=r"shape \(\.\.\., 2\)"):

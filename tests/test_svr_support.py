@@ -73,3 +73,6 @@ def test_bad_n_support(shoulder):
         _svr(shoulder, n_support=400, n_train=300).fit(shoulder.q, shoulder.d)
     with pytest.raises(InputError, match="epsilon"):
         SVRApproximator(n_support=10, epsilon=0.0)
+    for bad in (0, 1.5, "4"):
+        with pytest.raises(InputError, match="n_support_max_fits must be a positive integer"):
+            SVRApproximator(n_support=10, n_support_max_fits=bad)

@@ -178,7 +178,7 @@ def test_train_cli_mlp_tuning_flags(shoulder, tmp_path, capsys):
     a, b = load_approximator(tmp_path / "plain.npz"), load_approximator(tmp_path / "tuned.npz")
     assert (a.tune_iter, b.tune_iter, b.max_samples) == (0, 30, 1000)
     assert main(base + ["-o", str(tmp_path / "bad.npz"), "--tune-iter", "-1"]) == 2
-    assert "lost-range tuning" in capsys.readouterr().err
+    assert "tune_iter must be an integer ≥ 0" in capsys.readouterr().err
     notch = ["--tune-iter", "30", "--tune-temperature", "0.0005", "--tune-depth-weight", "1000", "--tune-band", "0.3",
              "--tune-tangent-weight", "0.1"]
     assert main(base + ["-o", str(tmp_path / "notch.npz"), *notch]) == 0

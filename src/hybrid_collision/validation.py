@@ -27,8 +27,15 @@ def as_finite_array(x, name: str, last_dim: int | tuple[int, ...] | None = None)
     return arr
 
 
-def positive_int(value, name: str) -> int:
-    """``value`` as an int if it is a whole number ≥ 1 (not a bool or a float); else an :class:`InputError` naming it."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise InputError(f"{name} must be a positive integer, got {value!r}")
+def int_at_least(value, name: str, minimum: int) -> int:
+    """``value`` as an int if it is a whole number ≥ ``minimum`` (not a bool, a float or text); else an
+    :class:`InputError` naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        want = "a positive integer" if minimum == 1 else f"an integer ≥ {minimum}"
+        raise InputError(f"{name} must be {want}, got {value!r}")
     return int(value)
+
+
+def positive_int(value, name: str) -> int:
+    """``value`` as an int if it is a whole number ≥ 1 (:func:`int_at_least`)."""
+    return int_at_least(value, name, 1)

@@ -26,7 +26,7 @@ from hybrid_collision.approximators.network import mlp_forward
 from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.approximators.training import subsample_saturated, surface_weights
 from hybrid_collision.errors import InputError, ModelFileError
-from hybrid_collision.validation import as_finite_array, positive_int
+from hybrid_collision.validation import as_finite_array, int_at_least, positive_int
 
 SELECTIONS = ("conservative", "rmse")
 
@@ -159,39 +159,37 @@ class MLPApproximator(Approximator):
         super().__init__(periodic=periodic, box=box)
         self.hidden = _hidden_tuple(hidden)
         self.alpha = float(alpha)
-        self.max_iter = int(max_iter)
+        self.max_iter = positive_int(max_iter, "max_iter")
         self.tol = float(tol)
         self.seed = int(seed)
         self.standardize = bool(standardize)
         no_clip = clip is None or clip is False or (isinstance(clip, (list, tuple)) and len(clip) == 0)
         self.clip = None if no_clip else clip_pair(clip)  # [] / false: none (TOML has no null)
-        self.n_restarts = int(n_restarts)
+        self.n_restarts = positive_int(n_restarts, "n_restarts")
         self.selection = str(selection)
         self.validation_fraction = float(validation_fraction)
-        self.tune_iter, self.tune_weight = int(tune_iter), float(tune_weight)
+        self.tune_iter, self.tune_weight = int_at_least(tune_iter, "tune_iter", 0), float(tune_weight)
         self.tune_softness, self.tune_temperature, self.tune_band = (
             float(tune_softness), float(tune_temperature), float(tune_band))
         self.tune_depth_weight = float(tune_depth_weight)
         self.tune_tangent_weight = float(tune_tangent_weight)
         self.tuning  # validates the tuning settings
         self.tune_threads = positive_int(tune_threads, "tune_threads")
-        self.refine_rounds = int(refine_rounds)
+        self.refine_rounds = int_at_least(refine_rounds, "refine_rounds", 0)
         self.refine_margin = float(refine_margin)
         self.refine_factor = float(refine_factor)
-        self.refine_iter = None if refine_iter is None else int(refine_iter)
+        self.refine_iter = None if refine_iter is None else positive_int(refine_iter, "refine_iter")
         self.surface_weight = None if surface_weight in (None, 0, False) else float(surface_weight)
         if self.surface_weight is not None and not self.surface_weight > 0:
             raise InputError(f"surface_weight must be a positive scale (rad) or None, got {surface_weight!r}")
         self.refine_mode = str(refine_mode)
         if self.refine_mode not in ("multiplicative", "additive"):
             raise InputError(f"refine_mode must be 'multiplicative' or 'additive', got {refine_mode!r}")
-        self.chunk = int(chunk)
-        self.max_samples = None if max_samples is None else int(max_samples)
-        if self.max_samples is not None and self.max_samples < 1:
-            raise InputError(f"max_samples must be a positive count or None, got {max_samples!r}")
+        self.chunk = positive_int(chunk, "chunk")
+        self.max_samples = None if max_samples is None else positive_int(max_samples, "max_samples (or None)")
         self.progress = bool(progress)
-        if self.alpha < 0 or self.max_iter < 1 or self.tol <= 0 or self.n_restarts < 1 or self.chunk < 1:
-            raise InputError("need alpha ≥ 0, max_iter ≥ 1, tol > 0, n_restarts ≥ 1, chunk ≥ 1")
+        if self.alpha < 0 or self.tol <= 0:
+            raise InputError(f"need alpha ≥ 0 and tol > 0, got alpha={alpha!r}, tol={tol!r}")
         if self.refine_rounds < 0 or self.refine_margin < 0 or self.refine_factor < 1 or self._refine_iter < 1:
             raise InputError("need refine_rounds ≥ 0, refine_margin ≥ 0, refine_factor ≥ 1, refine_iter ≥ 1")
         if self.selection not in SELECTIONS:

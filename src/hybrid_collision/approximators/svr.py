@@ -83,11 +83,9 @@ class SVRApproximator(Approximator):
             raise InputError(f"n_train must be ≥ 2 or None, got {n_train!r}")
         self.n_support = None if n_support is None else positive_int(n_support, "n_support")
         self.n_support_rtol = float(n_support_rtol)
-        self.n_support_max_fits = int(n_support_max_fits)
+        self.n_support_max_fits = positive_int(n_support_max_fits, "n_support_max_fits")
         if not (0 <= self.n_support_rtol < 1 and math.isfinite(self.n_support_rtol)):
             raise InputError(f"n_support_rtol must be in [0, 1), got {n_support_rtol!r}")
-        if self.n_support_max_fits < 1:
-            raise InputError(f"n_support_max_fits must be ≥ 1, got {n_support_max_fits!r}")
         if self.n_support is not None and self.epsilon <= 0:
             raise InputError("with n_support, epsilon is the search's starting point and must be > 0")
         self.support_vectors_ = np.zeros((0, 0))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from hybrid_collision.errors import InputError
-from hybrid_collision.validation import as_finite_array
+from hybrid_collision.validation import as_finite_array, positive_int
 
 
 def surface_weights(d, scale: float = 0.05, power: float = 1.0) -> np.ndarray:
@@ -34,8 +34,7 @@ def subsample_saturated(
     """
     n = len(target)
     w = np.ones(n) if sample_weight is None else np.asarray(sample_weight, dtype=np.float64)
-    if max_samples < 1:
-        raise InputError(f"max_samples must be ≥ 1, got {max_samples!r}")
+    max_samples = positive_int(max_samples, "max_samples")
     if n <= max_samples or clip is None:
         return np.arange(n), w
     low, high = clip

@@ -28,6 +28,7 @@ from hybrid_collision.jointspace.oracle import CHUNK_SIZE, CollisionOracle
 from hybrid_collision.jointspace.pair import JointSpacePair
 from hybrid_collision.jointspace.sampling import face_budget, sample_faces, sample_surface
 from hybrid_collision.jointspace.signed_distance import SurfaceDistance, surface_normals
+from hybrid_collision.validation import int_at_least
 
 FORMAT = "hybrid-collision/jointspace-dataset"
 FORMAT_VERSION = 1
@@ -102,12 +103,6 @@ def label_grid(oracle: CollisionOracle, field: SurfaceDistance, resolution) -> J
     return JointSpaceGrid(axes=axes, in_collision=flags.reshape(shape), d=d.reshape(shape))
 
 
-def _count(value, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or int(value) != value or value < minimum:
-        raise InputError(f"{name} must be an integer ≥ {minimum}, got {value!r}")
-    return int(value)
-
-
 def sample_dataset(
     pair: JointSpacePair,
     n_random: int,
@@ -129,9 +124,9 @@ def sample_dataset(
     """
     if not isinstance(pair, JointSpacePair):
         raise InputError(f"pair must be a JointSpacePair, got {type(pair).__name__}")
-    n_random = _count(n_random, "n_random", 2)
-    n_surface = _count(n_surface, "n_surface", 1)
-    seed = _count(seed, "seed", 0)
+    n_random = int_at_least(n_random, "n_random", 2)
+    n_surface = int_at_least(n_surface, "n_surface", 1)
+    seed = int_at_least(seed, "seed", 0)
     if not (isinstance(tolerance, (int, float)) and np.isfinite(tolerance) and tolerance > 0):
         raise InputError(f"tolerance must be a positive number of radians, got {tolerance!r}")
     start = time.perf_counter()

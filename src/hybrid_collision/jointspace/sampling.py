@@ -47,6 +47,7 @@ from hybrid_collision.errors import InputError
 from hybrid_collision.jointspace.box import JointBox
 from hybrid_collision.jointspace.oracle import CollisionOracle
 from hybrid_collision.jointspace.signed_distance import make_tree
+from hybrid_collision.validation import positive_int
 
 #: Share of the ``n_random`` configurations drawn on the faces of a box with bounded sides.
 FACE_ROW_SHARE = 0.05
@@ -191,9 +192,7 @@ def sample_surface(
         :func:`default_min_spacing`.
     """
     box: JointBox = oracle.pair.joint_box
-    n_surface = int(n_surface)
-    if n_surface < 1:
-        raise InputError(f"n_surface must be ≥ 1, got {n_surface}")
+    n_surface = positive_int(n_surface, "n_surface")
     coll = np.flatnonzero(in_collision)
     free = np.flatnonzero(~in_collision)
     if coll.size == 0 or free.size == 0:
