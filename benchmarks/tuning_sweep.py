@@ -4,7 +4,7 @@ The squared-error fit is the slow, seed-dependent part; the tuning and the searc
 after it are cheap in 2-D. This script fits once per (dataset, hidden, seed) — cached in
 ``--cache-dir`` — then, for every variant, runs only :func:`tune_lost_range` and the search
 calibration, and prints one JSON line: lost range and false negatives on the dataset's grid,
-offset (search) and plain shift, RMSE in the |dS| ≤ 0.3 band, seconds.
+offset (search), plain shift and the tuned fit's soft maximum τ over the colliding rows, RMSE in the |dS| ≤ 0.3 band, seconds.
 
     .venv/bin/python benchmarks/tuning_sweep.py ds.npz --hidden 20 --seed 0 \\
         '{"label": "default"}' '{"label": "T0.5m", "temperature": 0.0005}'
@@ -35,11 +35,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.special import logsumexp
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from hybrid_collision.approximators import MLPApproximator, load_approximator
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
+from hybrid_collision.approximators.network import mlp_forward
 from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.approximators.pipeline import _box_periodic, calibrate_on_dataset, grid_metrics
 from hybrid_collision.jointspace.dataset import load_dataset
@@ -138,6 +140,8 @@ def main() -> None:
                 n_iter += n
         approx.weights_, approx.biases_ = w, b
         tune_s = time.perf_counter() - t
+        f_coll = mlp_forward(x[d <= 0.0], w, b)[0]
+        tau = settings[-1].temperature * logsumexp(f_coll / settings[-1].temperature)  # the surrogate's soft maximum
         t = time.perf_counter()
         cal, _ = calibrate_on_dataset(approx, ds, oracle=oracle, seed=args.seed, calibration=calibration)
         if heldout is not None:
@@ -147,7 +151,7 @@ def main() -> None:
         print(json.dumps({
             "label": label, "lost_range_pct": round(m.lost_range_pct, 4), "false_negatives": m.false_negatives,
             "lost_at_zero_pct": round(100 * float(np.mean(raw[free] <= 0.0)), 4),
-            "offset": round(approx.offset, 4), "plain_shift": round(cal.base_offset, 4),
+            "offset": round(approx.offset, 4), "plain_shift": round(cal.base_offset, 4), "tau": round(float(tau), 4),
             "rmse_near": round(m.rmse_near, 4), "tune_iterations": n_iter, "tune_s": round(tune_s, 1),
             "calibration_s": round(time.perf_counter() - t, 1),
         }), flush=True)

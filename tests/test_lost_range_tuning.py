@@ -11,9 +11,9 @@ from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.errors import InputError
 
 
-@pytest.mark.parametrize("depth_weight", [0.0, 5.0])
+@pytest.mark.parametrize("depth_weight, margin", [(0.0, 0.0), (5.0, 0.0), (5.0, 0.03)])
 @pytest.mark.parametrize("sizes", [(4, 6, 1), (4, 5, 3, 1)])
-def test_surrogate_gradient_matches_central_differences(sizes, depth_weight):
+def test_surrogate_gradient_matches_central_differences(sizes, depth_weight, margin):
     """On 2.5 row blocks, so the blocked passes (network.BLOCK_ROWS) are covered with a partial last one."""
     rng = np.random.default_rng(0)
     shapes = list(zip(sizes[:-1], sizes[1:]))
@@ -23,7 +23,8 @@ def test_surrogate_gradient_matches_central_differences(sizes, depth_weight):
     d = rng.uniform(-0.2, 0.2, n)
     target = np.clip(d, -0.1, 0.15)
     w = rng.uniform(0.5, 2.0, n)
-    settings = LostRangeTuning(weight=2.0, softness=0.05, temperature=0.02, band=0.1, depth_weight=depth_weight)
+    settings = LostRangeTuning(weight=2.0, softness=0.05, temperature=0.02, band=0.1, depth_weight=depth_weight,
+                               margin=margin)
     colliding, near = d <= 0, (d > 0) & (d < 0.1)
     _, grad, _ = surrogate_objective(theta, shapes, x, target, w, colliding, near, settings)
     h = 1e-6
@@ -73,10 +74,14 @@ def test_tuning_on_two_threads_gives_the_same_weights_bit_for_bit():
 
 
 def test_bad_tuning_settings_are_refused():
-    for bad in ({"tune_iter": -1}, {"tune_softness": 0.0}, {"tune_temperature": -1.0}, {"tune_band": 0.0},
+    with pytest.raises(InputError, match="tune_iter must be an integer ≥ 0"):
+        MLPApproximator((4,), tune_iter=-1)
+    for bad in ({"tune_softness": 0.0}, {"tune_temperature": -1.0}, {"tune_band": 0.0},
                 {"tune_depth_weight": -1.0}, {"tune_tangent_weight": -1.0}):
         with pytest.raises(InputError, match="lost-range tuning"):
             MLPApproximator((4,), **bad)
+    with pytest.raises(InputError, match="margin ≥ 0"):
+        LostRangeTuning(margin=-0.001)
 
 
 def test_subsampling_drops_only_saturated_samples_and_keeps_their_weight():

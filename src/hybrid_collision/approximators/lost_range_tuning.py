@@ -5,7 +5,7 @@ below the offset, the largest prediction over the colliding set. A squared-error
 at that number; this module minimises it directly, kept smooth so L-BFGS can follow its gradient:
 
     J(θ) = mean_i w_i (f_i − t_i)²  +  (1 / N_free) Σ_{j free, d_j < band} [λ σ(z_j) + μ s log(1 + e^{z_j})]
-    z_j  = (τ − f_j) / s,    τ = T · log Σ_{c colliding} exp(f_c / T)   (soft maximum ≥ max_c f_c)
+    z_j  = (τ + m − f_j) / s,    τ = T · log Σ_{c colliding} exp(f_c / T)   (soft maximum ≥ max_c f_c)
 
 t = the clipped training target, w = the surface weights, σ the logistic function. The first term
 keeps f a faithful distance (the controller uses its value and gradient); the λ term counts, softly
@@ -14,7 +14,8 @@ free sample far below τ, so a small free pocket the fit has filled in (a notch 
 lost: the μ term, a soft hinge on the depth τ − f_j, keeps pulling such samples up. With β > 0 the
 objective adds β · mean (∂f/∂t)² over the surface samples and their tangents t
 (:mod:`~hybrid_collision.approximators.tangent_penalty`), which keeps a long tuning from rising
-between the surface samples, where the calibration's search would find it. Measured on the Solo12
+between the surface samples, where the calibration's search would find it. The margin m ≥ 0 moves
+the count's threshold above τ, toward the offset the search will set. Measured on the Solo12
 2-D and 3-D shoulders (``benchmarks/approximator_probe.md``). The calibration afterwards is
 unchanged — the tuning only moves the fit, it proves nothing.
 """
@@ -47,14 +48,15 @@ class LostRangeTuning:
     band: float = 0.1  # free samples with d < band enter the lost-range terms (the rest are far above τ)
     depth_weight: float = 0.0  # μ: weight of the soft hinge on how far a free sample lies below τ
     tangent_weight: float = 0.0  # β: weight of the fit's squared derivative along S (needs surface samples)
+    margin: float = 0.0  # m: the count and hinge threshold's height above the soft maximum τ
 
     def __post_init__(self) -> None:
         if self.iterations < 0 or not (self.weight >= 0 and self.softness > 0 and self.temperature > 0
                                        and self.band > 0 and self.depth_weight >= 0
-                                       and self.tangent_weight >= 0):
+                                       and self.tangent_weight >= 0 and self.margin >= 0):
             raise InputError(
                 "lost-range tuning needs iterations ≥ 0, weight ≥ 0, softness > 0, temperature > 0, band > 0, "
-                f"depth_weight ≥ 0, tangent_weight ≥ 0; got {self}"
+                f"depth_weight ≥ 0, tangent_weight ≥ 0, margin ≥ 0; got {self}"
             )
 
 
@@ -101,7 +103,7 @@ def surrogate_objective(
     n_free = max(int(np.count_nonzero(~colliding)), 1)
     f_coll = f[colliding]
     tau = settings.temperature * logsumexp(f_coll / settings.temperature)
-    z = (tau - f[near]) / settings.softness
+    z = (tau + settings.margin - f[near]) / settings.softness
     step = expit(z)
     lost = float(step.sum() / n_free)
     depth = float(settings.softness * np.logaddexp(0.0, z).sum() / n_free) if settings.depth_weight else 0.0
