@@ -77,11 +77,9 @@ def test_bad_tuning_settings_are_refused():
     with pytest.raises(InputError, match="tune_iter must be an integer ≥ 0"):
         MLPApproximator((4,), tune_iter=-1)
     for bad in ({"tune_softness": 0.0}, {"tune_temperature": -1.0}, {"tune_band": 0.0},
-                {"tune_depth_weight": -1.0}, {"tune_tangent_weight": -1.0}):
+                {"tune_depth_weight": -1.0}, {"tune_tangent_weight": -1.0}, {"tune_margin": -0.001}):
         with pytest.raises(InputError, match="lost-range tuning"):
             MLPApproximator((4,), **bad)
-    with pytest.raises(InputError, match="margin ≥ 0"):
-        LostRangeTuning(margin=-0.001)
 
 
 def test_subsampling_drops_only_saturated_samples_and_keeps_their_weight():
@@ -109,3 +107,14 @@ def test_mlp_with_max_samples_trains_on_the_subset():
     assert not np.array_equal(a.weights_[0], b.weights_[0])
     with pytest.raises(InputError, match="max_samples"):
         MLPApproximator((4,), max_samples=0)
+
+
+def test_tune_margin_moves_the_tuned_fit():
+    """The margin reaches the tuning (a setting silently dropped would give the same weights)."""
+    field = syn.solo_like_2d()
+    data = syn.sample_dataset(field, 1500, 300, seed=0)
+    options = dict(max_iter=100, tune_iter=30, seed=0)
+    plain = MLPApproximator((4,), **options).fit(data.q, data.d)
+    lifted = MLPApproximator((4,), tune_margin=0.02, **options).fit(data.q, data.d)
+    assert lifted.tuning.margin == 0.02
+    assert not np.array_equal(plain.weights_[0], lifted.weights_[0])

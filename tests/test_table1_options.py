@@ -180,12 +180,13 @@ def test_train_cli_mlp_tuning_flags(shoulder, tmp_path, capsys):
     assert main(base + ["-o", str(tmp_path / "bad.npz"), "--tune-iter", "-1"]) == 2
     assert "tune_iter must be an integer ≥ 0" in capsys.readouterr().err
     notch = ["--tune-iter", "30", "--tune-temperature", "0.0005", "--tune-depth-weight", "1000", "--tune-band", "0.3",
-             "--tune-tangent-weight", "0.1"]
+             "--tune-tangent-weight", "0.1", "--tune-margin", "0.004"]
     assert main(base + ["-o", str(tmp_path / "notch.npz"), *notch]) == 0
     assert main(base + ["-o", str(tmp_path / "notch2.npz"), *notch, "--tune-threads", "2"]) == 0
     capsys.readouterr()
     c, c2 = load_approximator(tmp_path / "notch.npz"), load_approximator(tmp_path / "notch2.npz")
-    assert (c.tune_temperature, c.tune_depth_weight, c.tune_band, c.tune_tangent_weight) == (0.0005, 1000.0, 0.3, 0.1)
+    assert (c.tune_temperature, c.tune_depth_weight, c.tune_band, c.tune_tangent_weight, c.tune_margin) == (
+        0.0005, 1000.0, 0.3, 0.1, 0.004)
     q = np.random.default_rng(0).uniform(-np.pi, np.pi, (200, 2))
     assert c2.tune_threads == 2 and np.array_equal(c.predict(q), c2.predict(q))  # threads do not change the model
     assert main(base + ["-o", str(tmp_path / "bad.npz"), "--tune-threads", "0"]) == 2

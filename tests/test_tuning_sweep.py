@@ -1,15 +1,17 @@
 """benchmarks/tuning_sweep.py: a bad variant is refused, naming the key or value and the valid ones;
-``--save-dir`` keeps the very model whose figures it prints."""
+``--save-dir`` keeps the very model whose figures it prints, and that model is the one
+``MLPApproximator.fit`` gives with the same settings (so a sweep figure stands for table1's row)."""
 
 import importlib.util
 import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from hybrid_collision.approximators import load_approximator
-from hybrid_collision.approximators.pipeline import grid_metrics
+from hybrid_collision.approximators import MLPApproximator, load_approximator
+from hybrid_collision.approximators.pipeline import _box_periodic, grid_metrics
 from hybrid_collision.errors import InputError
 
 _PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "tuning_sweep.py"
@@ -49,7 +51,7 @@ def test_save_dir_keeps_the_measured_model(solo12, solo12_config, tmp_path, monk
     ds.save(path)
     argv = ["tuning_sweep.py", str(path), "--hidden", "6", "--max-iter", "60", "--plain",
             "--cache-dir", str(tmp_path / "cache"), "--save-dir", str(tmp_path / "models"),
-            '{"label": "a b", "iterations": 20}', '{"label": "short", "iterations": 5, "tangent_weight": 1.0}']
+            '{"label": "a b", "iterations": 20}', '{"label": "short", "iterations": 5, "tangent_weight": 1.0, "margin": 0.01}']
     monkeypatch.setattr(sys, "argv", argv)
     sweep.main()
     printed = [json.loads(line) for line in capsys.readouterr().out.splitlines() if '"label"' in line]
@@ -58,6 +60,11 @@ def test_save_dir_keeps_the_measured_model(solo12, solo12_config, tmp_path, monk
         model = load_approximator(tmp_path / "models" / f"{name}.npz")
         assert round(model.offset, 4) == row["offset"]
         assert round(grid_metrics(model, ds.grid).lost_range_pct, 4) == row["lost_range_pct"]
+    box, periodic = _box_periodic(ds)
+    direct = MLPApproximator((6,), box=box, periodic=periodic, max_iter=60, tune_iter=5, tune_tangent_weight=1.0,
+                             tune_margin=0.01).fit(ds.q, ds.d, surface=ds.surface, surface_normal=ds.surface_normal)
+    for a, b in zip(direct.weights_ + direct.biases_, model.weights_ + model.biases_):
+        np.testing.assert_array_equal(a, b)
     monkeypatch.setattr(sys, "argv", argv[:-2] + ['{"label": "x"}', '{"label": "X"}'])
     with pytest.raises(SystemExit, match="distinct label"):
         sweep.main()

@@ -274,7 +274,7 @@ def _train_options(args) -> dict:
         elif args.hidden:
             options["hidden"] = args.hidden
         for key in ("max_iter", "tune_iter", "tune_temperature", "tune_depth_weight", "tune_band",
-                    "tune_tangent_weight", "tune_threads", "n_restarts", "max_samples"):
+                    "tune_tangent_weight", "tune_margin", "tune_threads", "n_restarts", "max_samples"):
             if getattr(args, key) is not None:
                 options[key] = getattr(args, key)
     elif args.method == "svr":
@@ -447,6 +447,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="mlp: free samples with dS below this enter the tuning, rad (default 0.1; 3-D Solo12: 0.5)")
     p.add_argument("--tune-tangent-weight", type=float,
                    help="mlp: weight of the tuning's penalty on the fit's slope along the collision surface (default 0)")
+    p.add_argument("--tune-margin", type=float,
+                   help="mlp: height of the tuning's lost-sample threshold above the soft maximum, rad (default 0; "
+                        "3-D [6,48,18,1]: 0.008)")
     p.add_argument("--tune-threads", type=int,
                    help="mlp: threads of the tuning (default 1; the same model for any number)")
     p.add_argument("--n-restarts", type=int, help="mlp: independent initialisations, best by lost-range proxy")

@@ -106,9 +106,10 @@ WIDE_BAND = {"tune_band": 0.5}
 LONG_NOTCH_TUNING = {**NOTCH_TUNING, "tune_iter": 8000}
 
 #: 3-D [6,48,18,1], full run only: 8000 tuning iterations with the tangent penalty (β = 1), which keeps the long
-#: tuning from rising between the surface samples. Paper's sizes, the table's own dataset (seed 0) and base fit:
-#: 0.709 → 0.441 % (offset 0.019 → 0.008 rad, RMSE near 0.110 → 0.093); 4383 s of tuning on 2 threads.
-TANGENT_TUNING = {"tune_iter": 8000, "tune_tangent_weight": 1.0}
+#: tuning from rising between the surface samples, and the lost-sample threshold 8 mrad above the soft maximum.
+#: Paper's sizes, the table's own dataset (seed 0) and base fit: 0.709 → 0.441 % with the penalty (offset 0.019 →
+#: 0.008 rad), → 0.4125 % with the margin (offset 0.0087, RMSE near 0.097); 4906 s of tuning on 1 thread.
+TANGENT_TUNING = {"tune_iter": 8000, "tune_tangent_weight": 1.0, "tune_margin": 0.008}
 
 ROWS: tuple[RowSpec, ...] = (
     RowSpec("solo12_2d", "svr", "313 SV", {"n_train": 2000, "n_support": 313}, figure="fig6"),

@@ -93,7 +93,8 @@ class MLPApproximator(Approximator):
         :mod:`~hybrid_collision.approximators.lost_range_tuning`): squared error + ``tune_weight`` ×
         a smooth count of the free samples (d < ``tune_band``) at or below a soft maximum
         (temperature ``tune_temperature``) of the colliding ones, logistic width ``tune_softness``,
-        + ``tune_depth_weight`` × a soft hinge on how far below it they lie; with
+        + ``tune_depth_weight`` × a soft hinge on how far below it they lie (both measured from
+        ``tune_margin`` rad above the soft maximum); with
         ``tune_tangent_weight`` > 0, + that weight × the fit's mean squared derivative along the
         collision surface at the surface samples (:meth:`fit`'s ``surface`` and ``surface_normal``).
     tune_threads: threads of the tuning's passes over the rows (the same model for any number; the
@@ -146,6 +147,7 @@ class MLPApproximator(Approximator):
         tune_band: float = 0.1,
         tune_depth_weight: float = 0.0,
         tune_tangent_weight: float = 0.0,
+        tune_margin: float = 0.0,
         tune_threads: int = 1,
         refine_rounds: int = 0,
         refine_margin: float = 0.01,
@@ -173,6 +175,7 @@ class MLPApproximator(Approximator):
             float(tune_softness), float(tune_temperature), float(tune_band))
         self.tune_depth_weight = float(tune_depth_weight)
         self.tune_tangent_weight = float(tune_tangent_weight)
+        self.tune_margin = float(tune_margin)
         self.tuning  # validates the tuning settings
         self.tune_threads = positive_int(tune_threads, "tune_threads")
         self.refine_rounds = int_at_least(refine_rounds, "refine_rounds", 0)
@@ -205,7 +208,7 @@ class MLPApproximator(Approximator):
     def tuning(self) -> LostRangeTuning:
         """The lost-range tuning settings (``tune_*`` parameters)."""
         return LostRangeTuning(self.tune_iter, self.tune_weight, self.tune_softness, self.tune_temperature,
-                               self.tune_band, self.tune_depth_weight, self.tune_tangent_weight)
+                               self.tune_band, self.tune_depth_weight, self.tune_tangent_weight, self.tune_margin)
 
     @property
     def _refine_iter(self) -> int:
