@@ -76,6 +76,12 @@ def test_tuning_on_two_threads_gives_the_same_weights_bit_for_bit():
 def test_bad_tuning_settings_are_refused():
     with pytest.raises(InputError, match="tune_iter must be an integer ≥ 0"):
         MLPApproximator((4,), tune_iter=-1)
+    for bad in ([5, -1], (5, 2.5)):
+        with pytest.raises(InputError, match="every tune_iter entry must be an integer ≥ 0"):
+            MLPApproximator((4,), tune_iter=bad)
+    with pytest.raises(InputError, match="non-empty sequence"):
+        MLPApproximator((4,), tune_iter=[])
+    assert MLPApproximator((4,), tune_iter=[7]).tune_iter == 7
     for bad in ({"tune_softness": 0.0}, {"tune_temperature": -1.0}, {"tune_band": 0.0},
                 {"tune_depth_weight": -1.0}, {"tune_tangent_weight": -1.0}, {"tune_margin": -0.001}):
         with pytest.raises(InputError, match="lost-range tuning"):
@@ -116,5 +122,5 @@ def test_tune_margin_moves_the_tuned_fit():
     options = dict(max_iter=100, tune_iter=30, seed=0)
     plain = MLPApproximator((4,), **options).fit(data.q, data.d)
     lifted = MLPApproximator((4,), tune_margin=0.02, **options).fit(data.q, data.d)
-    assert lifted.tuning.margin == 0.02
+    assert lifted.tunings[0].margin == 0.02
     assert not np.array_equal(plain.weights_[0], lifted.weights_[0])

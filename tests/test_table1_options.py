@@ -177,6 +177,8 @@ def test_train_cli_mlp_tuning_flags(shoulder, tmp_path, capsys):
     assert plain["offset"] != tuned["offset"]
     a, b = load_approximator(tmp_path / "plain.npz"), load_approximator(tmp_path / "tuned.npz")
     assert (a.tune_iter, b.tune_iter, b.max_samples) == (0, 30, 1000)
+    assert main(base + ["-o", str(tmp_path / "staged.npz"), "--tune-iter", "20", "10"]) == 0
+    assert load_approximator(tmp_path / "staged.npz").tune_iter == (20, 10)  # two L-BFGS runs, kept in the file
     assert main(base + ["-o", str(tmp_path / "bad.npz"), "--tune-iter", "-1"]) == 2
     assert "tune_iter must be an integer ≥ 0" in capsys.readouterr().err
     notch = ["--tune-iter", "30", "--tune-temperature", "0.0005", "--tune-depth-weight", "1000", "--tune-band", "0.3",

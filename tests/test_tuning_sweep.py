@@ -51,7 +51,7 @@ def test_save_dir_keeps_the_measured_model(solo12, solo12_config, tmp_path, monk
     ds.save(path)
     argv = ["tuning_sweep.py", str(path), "--hidden", "6", "--max-iter", "60", "--plain",
             "--cache-dir", str(tmp_path / "cache"), "--save-dir", str(tmp_path / "models"),
-            '{"label": "a b", "iterations": 20}', '{"label": "short", "iterations": 5, "tangent_weight": 1.0, "margin": 0.01}']
+            '{"label": "a b", "iterations": 20}', '{"label": "short", "tangent_weight": 1.0, "margin": 0.01, "stages": [{"iterations": 5}, {"iterations": 3}]}']
     monkeypatch.setattr(sys, "argv", argv)
     sweep.main()
     printed = [json.loads(line) for line in capsys.readouterr().out.splitlines() if '"label"' in line]
@@ -61,7 +61,7 @@ def test_save_dir_keeps_the_measured_model(solo12, solo12_config, tmp_path, monk
         assert round(model.offset, 4) == row["offset"]
         assert round(grid_metrics(model, ds.grid).lost_range_pct, 4) == row["lost_range_pct"]
     box, periodic = _box_periodic(ds)
-    direct = MLPApproximator((6,), box=box, periodic=periodic, max_iter=60, tune_iter=5, tune_tangent_weight=1.0,
+    direct = MLPApproximator((6,), box=box, periodic=periodic, max_iter=60, tune_iter=(5, 3), tune_tangent_weight=1.0,
                              tune_margin=0.01).fit(ds.q, ds.d, surface=ds.surface, surface_normal=ds.surface_normal)
     for a, b in zip(direct.weights_ + direct.biases_, model.weights_ + model.biases_):
         np.testing.assert_array_equal(a, b)

@@ -437,8 +437,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hidden", type=int, nargs="+", metavar="N", help="mlp: hidden layer widths, e.g. 48 18")
     p.add_argument("--architecture", metavar="ARCH", help="mlp: the paper's notation, e.g. [4,8,1]")
     p.add_argument("--max-iter", type=int, help="mlp: L-BFGS iterations of the squared-error fit")
-    p.add_argument("--tune-iter", type=int,
-                   help="mlp: L-BFGS iterations of the lost-range tuning after the fit (default 2000; 0 = off)")
+    p.add_argument("--tune-iter", type=int, nargs="+", metavar="N",
+                   help="mlp: L-BFGS iterations of the lost-range tuning after the fit (default 2000; 0 = off; "
+                        "several: restarted runs one after the other, e.g. 8000 2000)")
     p.add_argument("--tune-temperature", type=float,
                    help="mlp: soft-max temperature of the tuning, rad (default 0.002; table1's [4,20,1]: 0.0005)")
     p.add_argument("--tune-depth-weight", type=float,

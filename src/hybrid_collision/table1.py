@@ -105,11 +105,12 @@ WIDE_BAND = {"tune_band": 0.5}
 #: Too slow for ``--quick`` (quick set: 2.39 → 1.79 % with the search, 154 s of tuning).
 LONG_NOTCH_TUNING = {**NOTCH_TUNING, "tune_iter": 8000}
 
-#: 3-D [6,48,18,1], full run only: 8000 tuning iterations with the tangent penalty (β = 1), which keeps the long
-#: tuning from rising between the surface samples, and the lost-sample threshold 8 mrad above the soft maximum.
-#: Paper's sizes, the table's own dataset (seed 0) and base fit: 0.709 → 0.441 % with the penalty (offset 0.019 →
-#: 0.008 rad), → 0.4125 % with the margin (offset 0.0087, RMSE near 0.097); 4906 s of tuning on 1 thread.
-TANGENT_TUNING = {"tune_iter": 8000, "tune_tangent_weight": 1.0, "tune_margin": 0.008}
+#: 3-D [6,48,18,1], full run only: the tangent penalty (β = 1), which keeps a long tuning from rising between the
+#: surface samples, the lost-sample threshold 8 mrad above the soft maximum, and 8000 + 2000 tuning iterations
+#: (L-BFGS restarted once). Paper's sizes, the table's own dataset (seed 0) and base fit: 0.709 → 0.441 % with the
+#: penalty (8000 iterations), → 0.4125 % with the margin, → 0.390 % after the restart (offset 0.0065 rad, RMSE near
+#: 0.094); 4906 + 1209 s of tuning on 1 thread.
+TANGENT_TUNING = {"tune_iter": (8000, 2000), "tune_tangent_weight": 1.0, "tune_margin": 0.008}
 
 ROWS: tuple[RowSpec, ...] = (
     RowSpec("solo12_2d", "svr", "313 SV", {"n_train": 2000, "n_support": 313}, figure="fig6"),

@@ -31,6 +31,17 @@ from hybrid_collision.validation import as_finite_array, int_at_least, positive_
 SELECTIONS = ("conservative", "rmse")
 
 
+def _tune_stages(tune_iter) -> int | tuple[int, ...]:
+    """``tune_iter`` as an int, or a tuple of ints for several L-BFGS runs (each ≥ 0)."""
+    if isinstance(tune_iter, (list, tuple)):
+        if not tune_iter:
+            raise InputError("tune_iter must be a count or a non-empty sequence of counts, got []")
+        name = "tune_iter" if len(tune_iter) == 1 else "every tune_iter entry"
+        stages = tuple(int_at_least(n, name, 0) for n in tune_iter)
+        return stages[0] if len(stages) == 1 else stages
+    return int_at_least(tune_iter, "tune_iter", 0)
+
+
 def _hidden_tuple(hidden) -> tuple[int, ...]:
     if isinstance(hidden, (int, np.integer)) and not isinstance(hidden, bool):
         hidden = (int(hidden),)
@@ -89,7 +100,9 @@ class MLPApproximator(Approximator):
         d > 0 samples then predicted in collision) or ``"rmse"``.
     validation_fraction: share of the samples held out (seeded) to score restarts; 0 scores on
         the training samples themselves (tiny nets hardly overfit).
-    tune_iter: L-BFGS iterations of the *lost-range tuning* that follows the fit (0 = off;
+    tune_iter: L-BFGS iterations of the *lost-range tuning* that follows the fit (0 = off; a
+        sequence, e.g. ``(8000, 2000)``, runs L-BFGS once per entry, each run restarted, without its
+        curvature memory, from the last one's weights;
         :mod:`~hybrid_collision.approximators.lost_range_tuning`): squared error + ``tune_weight`` ×
         a smooth count of the free samples (d < ``tune_band``) at or below a soft maximum
         (temperature ``tune_temperature``) of the colliding ones, logistic width ``tune_softness``,
@@ -140,7 +153,7 @@ class MLPApproximator(Approximator):
         n_restarts: int = 1,
         selection: str = "conservative",
         validation_fraction: float = 0.0,
-        tune_iter: int = 2000,
+        tune_iter: int | Sequence[int] = 2000,
         tune_weight: float = 1.0,
         tune_softness: float = 0.005,
         tune_temperature: float = 0.002,
@@ -170,13 +183,14 @@ class MLPApproximator(Approximator):
         self.n_restarts = positive_int(n_restarts, "n_restarts")
         self.selection = str(selection)
         self.validation_fraction = float(validation_fraction)
-        self.tune_iter, self.tune_weight = int_at_least(tune_iter, "tune_iter", 0), float(tune_weight)
+        self.tune_iter = _tune_stages(tune_iter)
+        self.tune_weight = float(tune_weight)
         self.tune_softness, self.tune_temperature, self.tune_band = (
             float(tune_softness), float(tune_temperature), float(tune_band))
         self.tune_depth_weight = float(tune_depth_weight)
         self.tune_tangent_weight = float(tune_tangent_weight)
         self.tune_margin = float(tune_margin)
-        self.tuning  # validates the tuning settings
+        self.tunings  # validates the tuning settings
         self.tune_threads = positive_int(tune_threads, "tune_threads")
         self.refine_rounds = int_at_least(refine_rounds, "refine_rounds", 0)
         self.refine_margin = float(refine_margin)
@@ -205,10 +219,12 @@ class MLPApproximator(Approximator):
         self.restart_scores_: list[float] = []
 
     @property
-    def tuning(self) -> LostRangeTuning:
-        """The lost-range tuning settings (``tune_*`` parameters)."""
-        return LostRangeTuning(self.tune_iter, self.tune_weight, self.tune_softness, self.tune_temperature,
-                               self.tune_band, self.tune_depth_weight, self.tune_tangent_weight, self.tune_margin)
+    def tunings(self) -> tuple[LostRangeTuning, ...]:
+        """The lost-range tuning settings (``tune_*`` parameters), one per L-BFGS run of ``tune_iter``."""
+        stages = (self.tune_iter,) if isinstance(self.tune_iter, int) else self.tune_iter
+        return tuple(LostRangeTuning(n, self.tune_weight, self.tune_softness, self.tune_temperature, self.tune_band,
+                                     self.tune_depth_weight, self.tune_tangent_weight, self.tune_margin)
+                     for n in stages)
 
     @property
     def _refine_iter(self) -> int:
@@ -277,7 +293,8 @@ class MLPApproximator(Approximator):
         best = None
         self.restart_scores_ = []
         bar = tqdm(
-            total=(self.max_iter + self.refine_rounds * self._refine_iter + self.tuning.iterations) * self.n_restarts,
+            total=(self.max_iter + self.refine_rounds * self._refine_iter
+                   + sum(t.iterations for t in self.tunings)) * self.n_restarts,
             desc=f"MLP {self._arch_string(fm.n_features)}",
             disable=not self.progress,
             file=sys.stderr,
@@ -288,12 +305,13 @@ class MLPApproximator(Approximator):
             for r in range(self.n_restarts):
                 reg, n_iter = self._train_one(x[tr], y[tr], sw_tr, d[tr], (mu, sigma), self.seed + r, bar)
                 weights, biases = self._fold(reg, mu, sigma)
-                weights, biases, n_tune = tune_lost_range(
-                    weights, biases, x[tr], t[tr], d[tr], sw_tr, self.tuning, callback=lambda: bar.update(1),
-                    tangents=tangents, threads=self.tune_threads,
-                )
-                bar.update(self.tuning.iterations - n_tune)
-                n_iter += n_tune
+                for tuning in self.tunings:
+                    weights, biases, n_tune = tune_lost_range(
+                        weights, biases, x[tr], t[tr], d[tr], sw_tr, tuning, callback=lambda: bar.update(1),
+                        tangents=tangents, threads=self.tune_threads,
+                    )
+                    bar.update(tuning.iterations - n_tune)
+                    n_iter += n_tune
                 raw = self._forward(x[val], weights, biases)[0]
                 rmse = float(np.sqrt(np.mean((raw - t[val]) ** 2)))
                 if self.selection == "conservative":
