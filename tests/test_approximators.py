@@ -369,6 +369,14 @@ def test_mlp_counts_must_be_positive_integers(name):
             MLPApproximator((4,), **{name: bad})
 
 
+def test_mlp_refine_settings_are_checked():
+    for bad, words in (({"refine_rounds": -1}, "refine_rounds must be an integer ≥ 0"),
+                       ({"refine_iter": 0}, "refine_iter must be a positive integer"),
+                       ({"refine_factor": 0.5}, "refine_factor ≥ 1"), ({"refine_margin": -0.1}, "refine_margin ≥ 0")):
+        with pytest.raises(hc.InputError, match=words):
+            MLPApproximator((4,), **bad)
+
+
 def test_bad_input_names_the_culprit(fitted, data2d):
     approx = fitted["mlp-1"]
     with pytest.raises(hc.InputError, match=r"shape \(\.\.\., 2\)"):

@@ -14,8 +14,8 @@ free sample far below τ, so a small free pocket the fit has filled in (a notch 
 lost: the μ term, a soft hinge on the depth τ − f_j, keeps pulling such samples up. With β > 0 the
 objective adds β · mean (∂f/∂t)² over the surface samples and their tangents t
 (:mod:`~hybrid_collision.approximators.tangent_penalty`), which keeps a long tuning from rising
-between the surface samples, where the calibration's search would find it. The margin m ≥ 0 moves
-the count's threshold above τ, toward the offset the search will set. Measured on the Solo12
+between the surface samples, where the calibration's search would find it. The margin m ≥ 0 raises
+the count's threshold above τ: a free sample counts as safe only once it clears τ + m. Measured on the Solo12
 2-D and 3-D shoulders (``benchmarks/approximator_probe.md``). The calibration afterwards is
 unchanged — the tuning only moves the fit, it proves nothing.
 """

@@ -207,8 +207,8 @@ class MLPApproximator(Approximator):
         self.progress = bool(progress)
         if self.alpha < 0 or self.tol <= 0:
             raise InputError(f"need alpha ≥ 0 and tol > 0, got alpha={alpha!r}, tol={tol!r}")
-        if self.refine_rounds < 0 or self.refine_margin < 0 or self.refine_factor < 1 or self._refine_iter < 1:
-            raise InputError("need refine_rounds ≥ 0, refine_margin ≥ 0, refine_factor ≥ 1, refine_iter ≥ 1")
+        if self.refine_margin < 0 or self.refine_factor < 1:
+            raise InputError(f"need refine_margin ≥ 0 and refine_factor ≥ 1, got {refine_margin!r}, {refine_factor!r}")
         if self.selection not in SELECTIONS:
             raise InputError(f"selection must be one of {SELECTIONS}, got {selection!r}")
         if not 0.0 <= self.validation_fraction < 1.0:
