@@ -35,12 +35,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.special import logsumexp
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from hybrid_collision.approximators import MLPApproximator, load_approximator
-from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
+from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, soft_maximum, tune_lost_range
 from hybrid_collision.approximators.network import mlp_forward
 from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.approximators.pipeline import _box_periodic, calibrate_on_dataset, grid_metrics
@@ -140,8 +139,7 @@ def main() -> None:
                 n_iter += n
         approx.weights_, approx.biases_ = w, b
         tune_s = time.perf_counter() - t
-        f_coll = mlp_forward(x[d <= 0.0], w, b)[0]
-        tau = settings[-1].temperature * logsumexp(f_coll / settings[-1].temperature)  # the surrogate's soft maximum
+        tau = soft_maximum(mlp_forward(x[d <= 0.0], w, b)[0], settings[-1].temperature)
         t = time.perf_counter()
         cal, _ = calibrate_on_dataset(approx, ds, oracle=oracle, seed=args.seed, calibration=calibration)
         if heldout is not None:
@@ -151,7 +149,7 @@ def main() -> None:
         print(json.dumps({
             "label": label, "lost_range_pct": round(m.lost_range_pct, 4), "false_negatives": m.false_negatives,
             "lost_at_zero_pct": round(100 * float(np.mean(raw[free] <= 0.0)), 4),
-            "offset": round(approx.offset, 4), "plain_shift": round(cal.base_offset, 4), "tau": round(float(tau), 4),
+            "offset": round(approx.offset, 4), "plain_shift": round(cal.base_offset, 4), "tau": round(tau, 4),
             "rmse_near": round(m.rmse_near, 4), "tune_iterations": n_iter, "tune_s": round(tune_s, 1),
             "calibration_s": round(time.perf_counter() - t, 1),
         }), flush=True)

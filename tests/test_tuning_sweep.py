@@ -51,7 +51,8 @@ def test_save_dir_keeps_the_measured_model(solo12, solo12_config, tmp_path, monk
     ds.save(path)
     argv = ["tuning_sweep.py", str(path), "--hidden", "6", "--max-iter", "60", "--plain",
             "--cache-dir", str(tmp_path / "cache"), "--save-dir", str(tmp_path / "models"),
-            '{"label": "a b", "iterations": 20}', '{"label": "short", "tangent_weight": 1.0, "margin": 0.01, "stages": [{"iterations": 5}, {"iterations": 3}]}']
+            '{"label": "a b", "iterations": 20}',
+            '{"label": "short", "tangent_weight": 1.0, "margin": 0.01, "stages": [{"iterations": 5}, {"iterations": 3}]}']
     monkeypatch.setattr(sys, "argv", argv)
     sweep.main()
     printed = [json.loads(line) for line in capsys.readouterr().out.splitlines() if '"label"' in line]

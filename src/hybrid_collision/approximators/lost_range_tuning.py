@@ -60,6 +60,11 @@ class LostRangeTuning:
             )
 
 
+def soft_maximum(f_colliding: np.ndarray, temperature: float) -> float:
+    """τ = T · log Σ exp(f_c / T) over the colliding predictions (module doc): ≥ their maximum."""
+    return float(temperature * logsumexp(f_colliding / temperature))
+
+
 def _pack(weights: list[np.ndarray], biases: list[np.ndarray]) -> np.ndarray:
     return np.concatenate([np.concatenate([w.ravel(), b.ravel()]) for w, b in zip(weights, biases)])
 
@@ -102,7 +107,7 @@ def surrogate_objective(
 
     n_free = max(int(np.count_nonzero(~colliding)), 1)
     f_coll = f[colliding]
-    tau = settings.temperature * logsumexp(f_coll / settings.temperature)
+    tau = soft_maximum(f_coll, settings.temperature)
     z = (tau + settings.margin - f[near]) / settings.softness
     step = expit(z)
     lost = float(step.sum() / n_free)
