@@ -86,6 +86,12 @@ def test_bad_tuning_settings_are_refused():
                 {"tune_depth_weight": -1.0}, {"tune_tangent_weight": -1.0}, {"tune_margin": -0.001}):
         with pytest.raises(InputError, match="lost-range tuning"):
             MLPApproximator((4,), **bad)
+    # built directly (tuning_sweep's JSON variants): a fractional count or text is named, not truncated
+    for bad in (2.5, "100", True):
+        with pytest.raises(InputError, match="lost-range tuning iterations must be an integer ≥ 0"):
+            LostRangeTuning(iterations=bad)
+    with pytest.raises(InputError, match="must be numbers"):
+        LostRangeTuning(margin="0.008")
 
 
 def test_subsampling_drops_only_saturated_samples_and_keeps_their_weight():

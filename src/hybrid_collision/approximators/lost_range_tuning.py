@@ -34,7 +34,7 @@ from scipy.special import expit, logsumexp
 from hybrid_collision.approximators.network import map_blocks, mlp_forward, sum_in_order
 from hybrid_collision.approximators.tangent_penalty import tangent_penalty
 from hybrid_collision.errors import InputError
-from hybrid_collision.validation import positive_int
+from hybrid_collision.validation import int_at_least, positive_int
 
 
 @dataclass(frozen=True)
@@ -51,11 +51,16 @@ class LostRangeTuning:
     margin: float = 0.0  # m: the count and hinge threshold's height above the soft maximum τ
 
     def __post_init__(self) -> None:
-        if self.iterations < 0 or not (self.weight >= 0 and self.softness > 0 and self.temperature > 0
+        int_at_least(self.iterations, "lost-range tuning iterations", 0)
+        reals = {k: v for k, v in vars(self).items() if k != "iterations"}
+        if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+                   for v in reals.values()):
+            raise InputError(f"lost-range tuning settings must be numbers, got {reals}")
+        if not (self.weight >= 0 and self.softness > 0 and self.temperature > 0
                                        and self.band > 0 and self.depth_weight >= 0
                                        and self.tangent_weight >= 0 and self.margin >= 0):
             raise InputError(
-                "lost-range tuning needs iterations ≥ 0, weight ≥ 0, softness > 0, temperature > 0, band > 0, "
+                "lost-range tuning needs weight ≥ 0, softness > 0, temperature > 0, band > 0, "
                 f"depth_weight ≥ 0, tangent_weight ≥ 0, margin ≥ 0; got {self}"
             )
 
