@@ -92,6 +92,8 @@ def test_bad_tuning_settings_are_refused():
             LostRangeTuning(iterations=bad)
     with pytest.raises(InputError, match="must be numbers"):
         LostRangeTuning(margin="0.008")
+    with pytest.raises(InputError, match="must be finite.*band above the largest free distance"):
+        MLPApproximator((4,), tune_band=float("inf"))  # refused here, not when the trained model is saved
 
 
 def test_subsampling_drops_only_saturated_samples_and_keeps_their_weight():

@@ -56,6 +56,9 @@ class LostRangeTuning:
         if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
                    for v in reals.values()):
             raise InputError(f"lost-range tuning settings must be numbers, got {reals}")
+        if not all(np.isfinite(v) for v in reals.values()):  # the model file keeps them as JSON
+            raise InputError(f"lost-range tuning settings must be finite, got {reals}; for every free sample "
+                             "in the lost-range terms give a band above the largest free distance (e.g. 3 rad)")
         if not (self.weight >= 0 and self.softness > 0 and self.temperature > 0
                                        and self.band > 0 and self.depth_weight >= 0
                                        and self.tangent_weight >= 0 and self.margin >= 0):
