@@ -219,3 +219,14 @@ def test_row_options_layering():
     assert _row_options(long, False, None) == {**long.options, **FULL_OPTIONS[long.pair]["mlp"], **long.full_options}
     assert _row_options(long, True, None) == {**long.options, **QUICK_OPTIONS[long.pair]["mlp"], **long.quick_options}
     assert _row_options(long, False, {"mlp": {"tune_iter": 3}})["tune_iter"] == 3
+
+
+def test_every_row_recipe_builds_its_approximator():
+    """Each row's options, quick and full, are valid constructor settings (a mistyped recipe fails here, not
+    an hour into the full run)."""
+    from hybrid_collision.approximators.io import make_approximator
+    from hybrid_collision.table1 import ROWS, _row_options
+
+    for row in ROWS:
+        for quick in (True, False):
+            make_approximator(row.method, **_row_options(row, quick, None))
