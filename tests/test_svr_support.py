@@ -76,3 +76,7 @@ def test_bad_n_support(shoulder):
     for bad in (0, 1.5, "4"):
         with pytest.raises(InputError, match="n_support_max_fits must be a positive integer"):
             SVRApproximator(n_support=10, n_support_max_fits=bad)
+    for bad in (1, 2.5, "300"):  # a fractional subsample size is named, not truncated
+        with pytest.raises(InputError, match=r"n_train \(None = all samples\) must be an integer ≥ 2"):
+            SVRApproximator(n_train=bad)
+    assert SVRApproximator(n_train=None).n_train is None

@@ -21,7 +21,7 @@ from threadpoolctl import threadpool_limits
 
 from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
 from hybrid_collision.errors import InputError, ModelFileError
-from hybrid_collision.validation import positive_int
+from hybrid_collision.validation import int_at_least, positive_int
 
 #: rows per block when evaluating the kernel (bounds memory to ~block × n_SV × m doubles)
 _BLOCK = 4096
@@ -68,7 +68,7 @@ class SVRApproximator(Approximator):
         self.C = float(C)
         self.epsilon = float(epsilon)
         self.gamma = gamma if isinstance(gamma, str) else float(gamma)
-        self.n_train = None if n_train is None else int(n_train)
+        self.n_train = None if n_train is None else int_at_least(n_train, "n_train (None = all samples)", 2)
         self.clip = None if clip is None else clip_pair(clip)
         self.seed = int(seed)
         self.tol = float(tol)
@@ -79,8 +79,6 @@ class SVRApproximator(Approximator):
             raise InputError(f"gamma must be a positive number, 'scale' or 'auto', got {gamma!r}")
         if not isinstance(self.gamma, str) and not (self.gamma > 0 and math.isfinite(self.gamma)):
             raise InputError(f"gamma must be a positive number, got {gamma!r}")
-        if self.n_train is not None and self.n_train < 2:
-            raise InputError(f"n_train must be ≥ 2 or None, got {n_train!r}")
         self.n_support = None if n_support is None else positive_int(n_support, "n_support")
         self.n_support_rtol = float(n_support_rtol)
         self.n_support_max_fits = positive_int(n_support_max_fits, "n_support_max_fits")
