@@ -445,7 +445,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tune-depth-weight", type=float,
                    help="mlp: weight of the tuning's hinge on deeply lost free samples (default 0; [4,20,1]: 1000)")
     p.add_argument("--tune-band", type=float,
-                   help="mlp: free samples with dS below this enter the tuning, rad (default 0.1; table1 3-D Solo12: 0.5, and 3 = every free sample with --tune-margin)")
+                   help="mlp: free samples with dS below this enter the tuning, rad (default 0.1; "
+                        "table1 3-D Solo12: 0.5, or 3 = every free sample, with --tune-margin)")
     p.add_argument("--tune-tangent-weight", type=float,
                    help="mlp: weight of the tuning's penalty on the fit's slope along the collision surface (default 0)")
     p.add_argument("--tune-margin", type=float,
