@@ -100,13 +100,14 @@ NOTCH_TUNING = {"tune_temperature": 5e-4, "tune_depth_weight": 1000.0, "tune_ite
 #: in free pockets deeper than 0.1 rad. Quick size: [6,18,1] 2.72 → 2.39 %, [6,48,18,1] 1.42 → 1.38 %;
 #: paper's sizes, [6,48,18,1]: 0.72 → 0.709 %.
 WIDE_BAND = {"tune_band": 0.5}
-#: 3-D [6,18,1], full run only: the notch recipe with 8000 + 2000 tuning iterations (L-BFGS restarted once), the
-#: lost-sample threshold 8 mrad above the soft maximum, and every free sample in the lost-range terms (band 3 rad;
+#: 3-D [6,18,1], full run only: the notch recipe with 8000 + 2000 + 2000 tuning iterations (L-BFGS restarted twice),
+#: the lost-sample threshold 8 mrad above the soft maximum, and every free sample in the lost-range terms (band 3 rad;
 #: the box's largest free dS is 1.9 rad). With the margin and band 0.5 the fit sank below zero in a free region
 #: 1.2 rad from S, out of the terms' sight: 2.94 %. Paper's sizes, the table's own dataset (seed 0) and base fit:
-#: 1.386 % (offset 0.0031 rad, RMSE near 0.077; 1709 s of tuning, 1 thread, 3 jobs on 2 cores), against 1.40 % for 16 000 iterations
-#: of the old recipe (band 0.5, no margin; 1.438 % with 8000 on an earlier sampling). Too slow for ``--quick``.
-LONG_NOTCH_TUNING = {**NOTCH_TUNING, "tune_iter": (8000, 2000), "tune_band": 3.0, "tune_margin": 0.008}
+#: 1.386 % after 8000 + 2000, 1.332 % after the second restart (offset 0.0035 rad, RMSE near 0.075; 1709 + 415 s of
+#: tuning, 1 thread, 3 jobs on 2 cores), against 1.40 % for 16 000 iterations of the old recipe (band 0.5, no margin;
+#: 1.438 % with 8000 on an earlier sampling). Too slow for ``--quick``.
+LONG_NOTCH_TUNING = {**NOTCH_TUNING, "tune_iter": (8000, 2000, 2000), "tune_band": 3.0, "tune_margin": 0.008}
 
 #: 3-D [6,48,18,1], full run only: the tangent penalty (β = 1), which keeps a long tuning from rising between the
 #: surface samples, the lost-sample threshold 8 mrad above the soft maximum, and 8000 + 2000 tuning iterations
@@ -149,7 +150,7 @@ QUICK_OPTIONS: dict[str, dict[str, dict]] = {
 }
 
 #: Full mode: the 3-D Solo12 rows train 2000 + 1500 L-BFGS iterations on at most 150 000 samples
-#: (every near-surface sample is kept; both rows tune 8000 + 2000, ``LONG_NOTCH_TUNING`` / ``TANGENT_TUNING``): the recipe measured at the
+#: (every near-surface sample is kept; the rows tune 8000 + 2000 + 2000 and 8000 + 2000, ``LONG_NOTCH_TUNING`` / ``TANGENT_TUNING``): the recipe measured at the
 #: paper's sizes (benchmarks/approximator_probe.md). With 1500 for both: 2550 s and 5652 s for the two rows side
 #: by side in the full run.
 FULL_OPTIONS: dict[str, dict[str, dict]] = {
