@@ -90,9 +90,9 @@ def test_bad_tuning_settings_are_refused():
     for bad in (2.5, "100", True):
         with pytest.raises(InputError, match="lost-range tuning iterations must be an integer ≥ 0"):
             LostRangeTuning(iterations=bad)
-    with pytest.raises(InputError, match="must be numbers"):
+    with pytest.raises(InputError, match="must be finite numbers"):
         LostRangeTuning(margin="0.008")
-    with pytest.raises(InputError, match="must be finite.*band above the largest free distance"):
+    with pytest.raises(InputError, match="must be finite numbers.*band above the largest free distance"):
         MLPApproximator((4,), tune_band=float("inf"))  # refused here, not when the trained model is saved
 
 

@@ -54,15 +54,12 @@ class LostRangeTuning:
     def __post_init__(self) -> None:
         int_at_least(self.iterations, "lost-range tuning iterations", 0)
         reals = {k: v for k, v in vars(self).items() if k != "iterations"}
-        if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-                   for v in reals.values()):
-            raise InputError(f"lost-range tuning settings must be numbers, got {reals}")
-        if not all(np.isfinite(v) for v in reals.values()):  # the model file keeps them as JSON
-            raise InputError(f"lost-range tuning settings must be finite, got {reals}; for every free sample "
-                             "in the lost-range terms give a band above the largest free distance (e.g. 3 rad)")
-        if not (self.weight >= 0 and self.softness > 0 and self.temperature > 0
-                                       and self.band > 0 and self.depth_weight >= 0
-                                       and self.tangent_weight >= 0 and self.margin >= 0):
+        if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and np.isfinite(v)
+                   for v in reals.values()):  # finite: the model file keeps them as JSON
+            raise InputError(f"lost-range tuning settings must be finite numbers, got {reals}; for every free "
+                             "sample in the lost-range terms give a band above the largest free distance (e.g. 3 rad)")
+        if not (self.weight >= 0 and self.softness > 0 and self.temperature > 0 and self.band > 0
+                and self.depth_weight >= 0 and self.tangent_weight >= 0 and self.margin >= 0):
             raise InputError(
                 "lost-range tuning needs weight ≥ 0, softness > 0, temperature > 0, band > 0, "
                 f"depth_weight ≥ 0, tangent_weight ≥ 0, margin ≥ 0; got {self}"
