@@ -45,8 +45,8 @@ class LostRangeTuning:
     weight: float = 1.0  # λ: weight of the lost-range term against the squared error
     softness: float = 0.005  # s: width of the logistic step counting a free sample as lost
     temperature: float = 0.002  # T: of the soft maximum over the colliding samples
-    band: float = 0.1  # free samples with d < band enter the lost-range terms; the rest are held by the squared
-    # error only, which did not stop a 3-D [6,18,1] fit with a margin sinking below 0 far from S (band 3 did)
+    band: float = 0.1  # free samples with d < band enter the lost-range terms; the squared error alone holds
+    # the rest (a band above the largest free d takes every free sample; benchmarks/approximator_probe.md)
     depth_weight: float = 0.0  # μ: weight of the soft hinge on how far a free sample lies below τ
     tangent_weight: float = 0.0  # β: weight of the fit's squared derivative along S (needs surface samples)
     margin: float = 0.0  # m: the count and hinge threshold's height above the soft maximum τ
