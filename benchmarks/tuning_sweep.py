@@ -18,6 +18,11 @@ another sampling of the same pair (its surface samples and their colliding ends)
 maximum over S between this dataset's samples. On the 3-D quick set, with the paper-size dataset as the other
 sampling, it lands 0.05–0.09 % below the search (1.33 against 1.38 %, 1.74 against 1.79 %, 0.96 against 1.02 %,
 0.86 against 0.94 %).
+``--tune-on-grid MAX_ROWS`` asks how low a fit of this shape can go at all: the tuning trains on the dataset's
+own grid (the test set; its saturated rows subsampled as ``max_samples`` does in training, with MAX_ROWS in its
+place) instead of its samples. Every line also prints the lost range at the grid shift, the fit's maximum over
+the colliding grid nodes: a conservative calibration of that fit cannot charge less, so with ``--tune-on-grid``
+that figure is an optimistic bound, not a result.
 
 A variant is a JSON object of :class:`LostRangeTuning` fields, plus ``"label"`` and optionally
 ``"stages"``: a list of overrides run one after the other from the previous stage's weights.
@@ -97,7 +102,12 @@ def main() -> None:
     ap.add_argument("--heldout", metavar="DATASET",
                     help="screen: the plain shift raised to the max over this other sampling's surface (no search)")
     ap.add_argument("--save-dir", metavar="DIR", help="write each variant's tuned, calibrated model to DIR/<label>.npz")
+    ap.add_argument("--tune-on-grid", type=int, metavar="MAX_ROWS",
+                    help="bound: tune on the dataset's grid (the test set, saturated rows subsampled to MAX_ROWS) "
+                         "instead of its samples")
     args = ap.parse_args()
+    if args.tune_on_grid is not None and args.tune_on_grid < 1:
+        raise SystemExit(f"--tune-on-grid needs a row count ≥ 1 (e.g. 300000), got {args.tune_on_grid}")
     variants = [parse_variant(spec) for spec in args.variants]
     file_names = [_slug(str(v.get("label", spec))) for spec, v in zip(args.variants, variants)]
     if args.save_dir is not None and len(set(file_names)) < len(file_names):
@@ -120,8 +130,13 @@ def main() -> None:
                              f"{other.meta.get('joints')}, not {ds.meta.get('pair')} over {ds.meta.get('joints')}; "
                              "give a sampling of the same pair")
         heldout = np.vstack([other.surface, other.surface_inside])
-    x, target, d, weights = base.training_set(ds.q, ds.d)  # the rows MLPApproximator.fit tunes on
     grid_q, free = grid_points(ds.grid.axes), ~np.asarray(ds.grid.in_collision, dtype=bool).ravel()
+    if args.tune_on_grid is None:
+        x, target, d, weights = base.training_set(ds.q, ds.d)  # the rows MLPApproximator.fit tunes on
+    else:
+        grid_fit = copy.deepcopy(base)
+        grid_fit.max_samples = args.tune_on_grid
+        x, target, d, weights = grid_fit.training_set(grid_q, np.asarray(ds.grid.d, dtype=np.float64).ravel())
     tangents = surface_tangents(base.features_, ds.surface, ds.surface_normal)  # for tangent_weight > 0
 
     for spec, variant, file_name in zip(args.variants, variants, file_names):
@@ -146,9 +161,12 @@ def main() -> None:
             approx.offset = max(cal.offset, float(approx.predict_raw(heldout).max()))
         m = grid_metrics(approx, ds.grid)
         raw = approx.predict_raw(grid_q)
+        grid_shift = float(raw[~free].max())
         print(json.dumps({
             "label": label, "lost_range_pct": round(m.lost_range_pct, 4), "false_negatives": m.false_negatives,
             "lost_at_zero_pct": round(100 * float(np.mean(raw[free] <= 0.0)), 4),
+            "lost_at_grid_shift_pct": round(100 * float(np.mean(raw[free] <= grid_shift)), 4),
+            "grid_shift": round(grid_shift, 5),
             "offset": round(approx.offset, 4), "plain_shift": round(cal.base_offset, 4), "tau": round(tau, 4),
             "rmse_near": round(m.rmse_near, 4), "tune_iterations": n_iter, "tune_s": round(tune_s, 1),
             "calibration_s": round(time.perf_counter() - t, 1),
