@@ -23,6 +23,9 @@ from hybrid_collision.approximators import (
 from hybrid_collision.approximators import synthetic as syn
 from hybrid_collision.approximators.io import FORMAT_VERSION
 
+#: lost-range tuning iterations of the MLPs here: enough to run the tuning, not its default 2000 (suite time)
+TUNE = 100
+
 
 @pytest.fixture(scope="module")
 def data2d():
@@ -36,13 +39,13 @@ def data3d():
 
 def _fit_all(data2d, data3d):
     out = {}
-    out["mlp-1"] = MLPApproximator((6,), max_iter=150, seed=0).fit(data2d.q, data2d.d)
+    out["mlp-1"] = MLPApproximator((6,), max_iter=150, seed=0, tune_iter=TUNE).fit(data2d.q, data2d.d)
     # two hidden layers and a bounded joint (3-D: periodic, bounded, periodic)
     box = [[-math.pi, math.pi], [-2.0, 2.5], [-math.pi, math.pi]]
     out["mlp-2-bounded"] = MLPApproximator(
-        (5, 4), periodic=(True, False, True), box=box, max_iter=150, seed=0
+        (5, 4), periodic=(True, False, True), box=box, max_iter=150, seed=0, tune_iter=TUNE
     ).fit(data3d.q, data3d.d)
-    out["mlp-3-layers"] = MLPApproximator((4, 3, 3), max_iter=80, seed=3).fit(data2d.q, data2d.d)
+    out["mlp-3-layers"] = MLPApproximator((4, 3, 3), max_iter=80, seed=3, tune_iter=TUNE).fit(data2d.q, data2d.d)
     out["svr"] = SVRApproximator(n_train=300, epsilon=0.02).fit(data2d.q, data2d.d)
     out["svr-bounded"] = SVRApproximator(
         n_train=300, periodic=(True, False, True), box=box, gamma=0.7
@@ -234,7 +237,8 @@ def test_unknown_method_in_file_is_refused(fitted, tmp_path):
 @pytest.mark.parametrize(
     "make",
     [
-        lambda d: MLPApproximator((5, 3), max_iter=60, seed=4, n_restarts=2, refine_rounds=1, refine_iter=20).fit(d.q, d.d),
+        lambda d: MLPApproximator((5, 3), max_iter=60, seed=4, n_restarts=2, refine_rounds=1, refine_iter=20,
+                                   tune_iter=TUNE).fit(d.q, d.d),
         lambda d: SVRApproximator(n_train=200, seed=4).fit(d.q, d.d),
     ],
     ids=["mlp", "svr"],
@@ -250,8 +254,8 @@ def test_training_is_deterministic(data2d, make, tmp_path):
 
 
 def test_different_seeds_differ(data2d):
-    a = MLPApproximator((4,), max_iter=50, seed=0).fit(data2d.q, data2d.d)
-    b = MLPApproximator((4,), max_iter=50, seed=1).fit(data2d.q, data2d.d)
+    a = MLPApproximator((4,), max_iter=50, seed=0, tune_iter=TUNE).fit(data2d.q, data2d.d)
+    b = MLPApproximator((4,), max_iter=50, seed=1, tune_iter=TUNE).fit(data2d.q, data2d.d)
     assert not np.array_equal(a.weights_[0], b.weights_[0])
 
 
@@ -269,8 +273,8 @@ def test_mlp_forward_matches_scikit_learn(data2d):
 
 
 def test_mlp_progress_bar_does_not_change_the_model(data2d, capsys):
-    a = MLPApproximator((4,), max_iter=60, chunk=20, seed=2).fit(data2d.q, data2d.d)
-    b = MLPApproximator((4,), max_iter=60, chunk=20, seed=2, progress=True).fit(data2d.q, data2d.d)
+    a = MLPApproximator((4,), max_iter=60, chunk=20, seed=2, tune_iter=TUNE).fit(data2d.q, data2d.d)
+    b = MLPApproximator((4,), max_iter=60, chunk=20, seed=2, progress=True, tune_iter=TUNE).fit(data2d.q, data2d.d)
     np.testing.assert_array_equal(a.weights_[0], b.weights_[0])
 
 
@@ -289,10 +293,10 @@ def test_mlp_architecture_strings(data2d, data3d):
 
 
 def test_mlp_weights_and_clip_change_the_fit(data2d):
-    base = MLPApproximator((4,), max_iter=40, seed=0).fit(data2d.q, data2d.d)
+    base = MLPApproximator((4,), max_iter=40, seed=0, tune_iter=TUNE).fit(data2d.q, data2d.d)
     w = np.where(np.abs(data2d.d) < 0.1, 10.0, 1.0)
-    weighted = MLPApproximator((4,), max_iter=40, seed=0).fit(data2d.q, data2d.d, sample_weight=w)
-    clipped = MLPApproximator((4,), max_iter=40, seed=0, clip=(-0.2, 0.3)).fit(data2d.q, data2d.d)
+    weighted = MLPApproximator((4,), max_iter=40, seed=0, tune_iter=TUNE).fit(data2d.q, data2d.d, sample_weight=w)
+    clipped = MLPApproximator((4,), max_iter=40, seed=0, clip=(-0.2, 0.3), tune_iter=TUNE).fit(data2d.q, data2d.d)
     assert not np.array_equal(base.weights_[0], weighted.weights_[0])
     assert not np.array_equal(base.weights_[0], clipped.weights_[0])
     # a clipped fit saturates: far from the surface it stays near the clip level, not near d

@@ -22,7 +22,7 @@ from hybrid_collision.approximators.calibration import pca_normals, tangent_gaps
 def problem2d():
     field = syn.blobs_2d()  # sharp rotated box across the seam + a disk
     ds = syn.sample_dataset(field, 3000, 1500, tolerance=1e-3, seed=5)
-    approx = MLPApproximator((10,), max_iter=600, seed=0, refine_rounds=0).fit(ds.q, ds.d, sample_weight=surface_weights(ds.d))
+    approx = MLPApproximator((10,), max_iter=600, seed=0, refine_rounds=0, tune_iter=300).fit(ds.q, ds.d, sample_weight=surface_weights(ds.d))
     return field, ds, approx
 
 
@@ -73,7 +73,7 @@ def test_search_with_the_oracle_finds_the_supremum(problem2d):
 def test_zero_false_negatives_in_3d():
     field = syn.blobs_3d()
     ds = syn.sample_dataset(field, 3000, 1500, tolerance=1e-3, seed=6)
-    approx = MLPApproximator((12,), max_iter=300, seed=1, refine_rounds=3).fit(ds.q, ds.d)
+    approx = MLPApproximator((12,), max_iter=300, seed=1, refine_rounds=3, tune_iter=500).fit(ds.q, ds.d)
     assert approx.architecture == "[6,12,1]"
     calibrate_offset(approx, ds.colliding, surface=ds.surface, surface_tolerance=ds.tolerance,
                      oracle=field.in_collision)

@@ -104,8 +104,9 @@ def small_dataset(tmp_path_factory, solo12, solo12_config):
 def test_train_file_round_trip(small_dataset, tmp_path):
     path, ds = small_dataset
     out = tmp_path / "approx.npz"
-    summary = train_file(path, "mlp", {"architecture": "[4,8,1]", "max_iter": 100, "refine_rounds": 1,
-                                       "refine_iter": 30}, seed=0, out_path=out, search=False, timing=False)
+    budget = {"max_iter": 100, "refine_rounds": 1, "refine_iter": 30, "tune_iter": 200}
+    summary = train_file(path, "mlp", {"architecture": "[4,8,1]", **budget}, seed=0, out_path=out, search=False,
+                         timing=False)
     for key in ("method", "architecture", "n_params", "rmse", "offset", "false_negatives", "lost_range_pct"):
         assert key in summary
     assert summary["method"] == "mlp" and summary["architecture"] == "[4,8,1]" and summary["n_params"] == 49
@@ -115,16 +116,14 @@ def test_train_file_round_trip(small_dataset, tmp_path):
     q = ds.grid.q
     assert loaded.offset == summary["offset"]
     # the file holds exactly what the pipeline fitted and calibrated
-    direct = train_pair(load_dataset(path), "mlp", {"hidden": [8], "max_iter": 100, "refine_rounds": 1,
-                                                    "refine_iter": 30}, seed=0).approximator
+    direct = train_pair(load_dataset(path), "mlp", {"hidden": [8], **budget}, seed=0).approximator
     assert np.array_equal(loaded.predict(q), direct.predict(q))
     assert np.array_equal(loaded.gradient(q), direct.gradient(q))
     # the saved approximator is the one that was scored: its grid false negatives match
     pred = loaded.predict(q)
     assert int(np.count_nonzero(ds.grid.in_collision.ravel() & (pred > 0))) == summary["false_negatives"]
     again = tmp_path / "again.npz"
-    train_file(path, "mlp", {"architecture": "[4,8,1]", "max_iter": 100, "refine_rounds": 1, "refine_iter": 30},
-               seed=0, out_path=again, search=False, timing=False)
+    train_file(path, "mlp", {"architecture": "[4,8,1]", **budget}, seed=0, out_path=again, search=False, timing=False)
     assert np.array_equal(load_approximator(again).predict(q), pred)  # same seed, same model
 
 
