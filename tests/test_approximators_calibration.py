@@ -135,8 +135,9 @@ def test_calibration_bad_input(problem2d):
         calibrate_offset(approx, ds.colliding, margin="tangent")
     with pytest.raises(hc.InputError, match="margin must be one of"):
         calibrate_offset(approx, ds.colliding, margin="lipschitz-ish")
-    with pytest.raises(hc.InputError, match="safety"):
-        calibrate_offset(approx, ds.colliding, safety=-1.0)
+    for bad in (-1.0, True, float("nan"), "0.01"):
+        with pytest.raises(hc.InputError, match="safety must be a finite number"):
+            calibrate_offset(approx, ds.colliding, safety=bad)
     with pytest.raises(hc.InputError, match="d_collide"):
         calibrate_offset(approx, ds.colliding, d_collide=np.zeros(3), surface=ds.surface)
     with pytest.raises(hc.InputError, match=r"shape \(\.\.\., 2\)"):

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from hybrid_collision.errors import ConfigError
+from hybrid_collision.validation import is_finite_real
 
 CONFIG_FORMAT_VERSION = 1
 
@@ -154,9 +155,7 @@ def _get(table: dict, key: str, kind, where: str, default=None, required: bool =
 
 
 def _vector(value, n: int, where: str) -> tuple[float, ...]:
-    if not isinstance(value, list) or len(value) != n or not all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value
-    ):
+    if not isinstance(value, list) or len(value) != n or not all(is_finite_real(x) for x in value):
         raise ConfigError(f"{where} must be a list of {n} finite numbers, got {value!r}")
     return tuple(float(x) for x in value)
 
@@ -261,7 +260,7 @@ def _joint_space_pairs(items: list, defaults: Gains) -> tuple[JointSpacePairConf
                 raise ConfigError(f"{where}.box[{j}] must have low < high, got {[lo, hi]}")
         q_rest = _get(item, "q_rest", dict, where, default={})
         for joint, value in q_rest.items():
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+            if not is_finite_real(value):
                 raise ConfigError(f"{where}.q_rest.{joint} must be a finite number, got {value!r}")
         approx_table = _get(item, "approximator", dict, where, default={})
         approx_table = dict(approx_table)

@@ -27,6 +27,12 @@ def as_finite_array(x, name: str, last_dim: int | tuple[int, ...] | None = None)
     return arr
 
 
+def is_finite_real(value) -> bool:
+    """True for a finite int or float (numpy scalars too); False for a bool, text, NaN or ±inf."""
+    return (isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+            and bool(np.isfinite(value)))
+
+
 def int_at_least(value, name: str, minimum: int) -> int:
     """``value`` as an int if it is a whole number ≥ ``minimum`` (not a bool, a float or text); else an
     :class:`InputError` naming it."""

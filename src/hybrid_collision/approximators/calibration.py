@@ -40,7 +40,6 @@ and against exact surface points of known-answer problems.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
@@ -48,7 +47,7 @@ from scipy.spatial import cKDTree
 
 from hybrid_collision.approximators.base import Approximator
 from hybrid_collision.errors import ConfigError, InputError
-from hybrid_collision.validation import as_finite_array
+from hybrid_collision.validation import as_finite_array, is_finite_real
 
 MARGINS = ("auto", "tangent", "isotropic", "none")
 
@@ -430,11 +429,11 @@ def calibrate_offset(
         margin = "tangent" if s is not None and len(s) > 0 else "isotropic"
     if margin == "tangent" and (s is None or len(s) == 0):
         raise InputError("margin='tangent' needs the surface samples (surface=...)")
-    if not (isinstance(safety, (int, float)) and math.isfinite(safety) and safety >= 0):
+    if not (is_finite_real(safety) and safety >= 0):
         raise InputError(f"safety must be a finite number ≥ 0, got {safety!r}")
-    if not (isinstance(surface_tolerance, (int, float)) and math.isfinite(surface_tolerance) and surface_tolerance >= 0):
+    if not (is_finite_real(surface_tolerance) and surface_tolerance >= 0):
         raise InputError(f"surface_tolerance must be a finite number ≥ 0 (rad), got {surface_tolerance!r}")
-    if spacing is not None and not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing >= 0):
+    if spacing is not None and not (is_finite_real(spacing) and spacing >= 0):
         raise InputError(f"spacing must be a finite number ≥ 0 (radians), got {spacing!r}")
     if oracle is not None and not callable(oracle):
         raise InputError(f"oracle must be a function q (N, k) → bool (N,), got {type(oracle).__name__}")
@@ -561,8 +560,7 @@ class CalibrationSettings:
             if f.name in ("margin", "search") or (f.name == "spacing" and value is None):
                 continue
             kind = int if f.type == "int" else float
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-            ok = ok and (value == int(value) if kind is int else True)
+            ok = is_finite_real(value) and (value == int(value) if kind is int else True)
             positive = f.name not in ("safety", "spacing", "search_seeds", "max_search_seeds")
             if not ok or value < 0 or (positive and value <= 0):
                 need = ("an integer" if kind is int else "a number") + (" > 0" if positive else " ≥ 0")

@@ -20,6 +20,7 @@ import numpy as np
 from hybrid_collision.approximators.base import REGISTRY, Approximator
 from hybrid_collision.approximators.features import FeatureMap, check_box_periodic
 from hybrid_collision.errors import ConfigError, InputError, ModelFileError
+from hybrid_collision.validation import is_finite_real
 
 FORMAT = "hybrid-collision/approximator"
 FORMAT_VERSION = 1
@@ -55,7 +56,7 @@ def approximator_from_state(meta: dict[str, Any], arrays: dict[str, np.ndarray],
         approx = cls(**meta["params"])
         approx.features_ = FeatureMap(*check_box_periodic(meta["periodic"], meta["box"]))
         offset = meta["offset"]
-        if isinstance(offset, bool) or not isinstance(offset, (int, float)) or not np.isfinite(offset):
+        if not is_finite_real(offset):
             raise ModelFileError(f"{where}: offset must be a finite number, got {offset!r}")
         approx.offset = float(offset)
         approx._set_state(meta["state"], arrays)

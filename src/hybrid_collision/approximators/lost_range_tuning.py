@@ -34,7 +34,7 @@ from scipy.special import expit, logsumexp
 from hybrid_collision.approximators.network import map_blocks, mlp_forward, sum_in_order
 from hybrid_collision.approximators.tangent_penalty import tangent_penalty
 from hybrid_collision.errors import InputError
-from hybrid_collision.validation import int_at_least, positive_int
+from hybrid_collision.validation import int_at_least, is_finite_real, positive_int
 
 
 @dataclass(frozen=True)
@@ -54,8 +54,7 @@ class LostRangeTuning:
     def __post_init__(self) -> None:
         int_at_least(self.iterations, "lost-range tuning iterations", 0)
         reals = {k: v for k, v in vars(self).items() if k != "iterations"}
-        if not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and np.isfinite(v)
-                   for v in reals.values()):  # finite: the model file keeps them as JSON
+        if not all(is_finite_real(v) for v in reals.values()):  # finite: the model file keeps them as JSON
             raise InputError(f"lost-range tuning settings must be finite numbers, got {reals}; for every free "
                              "sample in the lost-range terms give a band above the largest free distance (e.g. 3 rad)")
         if not (self.weight >= 0 and self.softness > 0 and self.temperature > 0 and self.band > 0

@@ -28,7 +28,7 @@ from hybrid_collision.jointspace.oracle import CHUNK_SIZE, CollisionOracle
 from hybrid_collision.jointspace.pair import JointSpacePair
 from hybrid_collision.jointspace.sampling import face_budget, sample_faces, sample_surface
 from hybrid_collision.jointspace.signed_distance import SurfaceDistance, surface_normals
-from hybrid_collision.validation import int_at_least
+from hybrid_collision.validation import int_at_least, is_finite_real
 
 FORMAT = "hybrid-collision/jointspace-dataset"
 FORMAT_VERSION = 1
@@ -127,7 +127,7 @@ def sample_dataset(
     n_random = int_at_least(n_random, "n_random", 2)
     n_surface = int_at_least(n_surface, "n_surface", 1)
     seed = int_at_least(seed, "seed", 0)
-    if not (isinstance(tolerance, (int, float)) and np.isfinite(tolerance) and tolerance > 0):
+    if not (is_finite_real(tolerance) and tolerance > 0):
         raise InputError(f"tolerance must be a positive number of radians, got {tolerance!r}")
     start = time.perf_counter()
     timings = {}
