@@ -64,6 +64,11 @@ def test_solo12_fit_covers_every_vertex_and_beats_pca(solo, body):
     assert _margin(paper, v) > 1e-4
 
 
+def _ends_by_height(capsule) -> np.ndarray:
+    """The capsule's endpoints, the lower (z) one first."""
+    return np.array(sorted([capsule.a, capsule.b], key=lambda p: p[2]))
+
+
 def test_solo12_legs_are_mirror_images(solo):
     """Left/right bodies are mirror meshes: their fitted capsules agree up to the y flip."""
     flip = np.array([1.0, -1.0, 1.0])
@@ -72,6 +77,8 @@ def test_solo12_legs_are_mirror_images(solo):
         right = fit_capsule(solo.body_vertices(f"FR_{part}"))
         assert right.radius == pytest.approx(left.radius, rel=1e-6)
         assert right.length == pytest.approx(left.length, rel=1e-6)
+        # the axis, mirrored, to 0.5 mm: these meshes are near-symmetric in x, so its tilt in x (≈ 0.1 mm) is free
+        np.testing.assert_allclose(_ends_by_height(right), flip * _ends_by_height(left), atol=5e-4)
 
 
 def test_fit_of_a_sampled_capsule_recovers_it():

@@ -1,7 +1,6 @@
 """The hybrid model: every pair type's Jacobian, composition, files, conservativeness vs meshes."""
 
 import json
-import zipfile
 
 import numpy as np
 import pinocchio as pin
