@@ -25,7 +25,7 @@ from __future__ import annotations
 from concurrent.futures import Executor, ThreadPoolExecutor
 from contextlib import nullcontext
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy.optimize import minimize
@@ -180,3 +180,25 @@ def tune_lost_range(
         )
     tuned_w, tuned_b = _unpack(res.x, shapes)
     return tuned_w, tuned_b, int(res.nit)
+
+
+def tune_in_stages(
+    weights: list[np.ndarray],
+    biases: list[np.ndarray],
+    x: np.ndarray,
+    target: np.ndarray,
+    d: np.ndarray,
+    sample_weight: np.ndarray | None,
+    stages: Sequence[LostRangeTuning],
+    callback: Callable[[], None] | None = None,
+    tangents: tuple[np.ndarray, np.ndarray] | None = None,
+    threads: int = 1,
+) -> tuple[list[np.ndarray], list[np.ndarray], int]:
+    """:func:`tune_lost_range` once per stage, each L-BFGS run from the previous one's weights (a restart
+    clears L-BFGS's memory). Returns the tuned weights, biases and the iterations run in all."""
+    n_total = 0
+    for stage in stages:
+        weights, biases, n = tune_lost_range(weights, biases, x, target, d, sample_weight, stage, callback=callback,
+                                             tangents=tangents, threads=threads)
+        n_total += n
+    return weights, biases, n_total
