@@ -2,7 +2,7 @@
 
 The squared-error fit is the slow, seed-dependent part; the tuning and the search calibration
 after it are cheap in 2-D. This script fits once per (dataset, hidden, seed) — cached in
-``--cache-dir`` — then, for every variant, runs only the tuning (:func:`tune_in_stages`) and the search
+``--cache-dir`` — then, for every variant, runs only the tuning (:func:`tune_lost_range`) and the search
 calibration, and prints one JSON line: lost range and false negatives on the dataset's grid,
 offset (search), plain shift and the tuned fit's soft maximum τ over the colliding rows, RMSE in the |dS| ≤ 0.3 band, seconds.
 
@@ -44,7 +44,7 @@ from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from hybrid_collision.approximators import MLPApproximator, load_approximator
-from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, soft_maximum, tune_in_stages
+from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, soft_maximum, tune_lost_range
 from hybrid_collision.approximators.network import mlp_forward
 from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.approximators.pipeline import _box_periodic, calibrate_on_dataset, grid_metrics
@@ -147,7 +147,7 @@ def main() -> None:
         settings = [LostRangeTuning(**{**variant, **stage}) for stage in stages]
         with threadpool_limits(1), tqdm(total=sum(s.iterations for s in settings), desc=f"tuning {label}",
                                         file=sys.stderr, mininterval=30) as bar:
-            w, b, n_iter = tune_in_stages(approx.weights_, approx.biases_, x, target, d, weights, settings,
+            w, b, n_iter = tune_lost_range(approx.weights_, approx.biases_, x, target, d, weights, settings,
                                           callback=lambda: bar.update(1), tangents=tangents, threads=args.threads)
         approx.weights_, approx.biases_ = w, b
         tune_s = time.perf_counter() - t

@@ -148,57 +148,42 @@ def tune_lost_range(
     target: np.ndarray,
     d: np.ndarray,
     sample_weight: np.ndarray | None,
-    settings: LostRangeTuning,
+    settings: LostRangeTuning | Sequence[LostRangeTuning],
     callback: Callable[[], None] | None = None,
     tangents: tuple[np.ndarray, np.ndarray] | None = None,
     threads: int = 1,
 ) -> tuple[list[np.ndarray], list[np.ndarray], int]:
     """L-BFGS on J from the fitted weights (features ``x``, clipped ``target``, signed distances ``d``;
-    ``tangents`` as in :func:`surrogate_objective`, required when ``settings.tangent_weight`` > 0),
-    its passes over the rows on ``threads`` threads (the same result for any number).
+    ``tangents`` as in :func:`surrogate_objective`, required when a ``tangent_weight`` > 0),
+    its passes over the rows on ``threads`` threads (the same result for any number). A sequence of
+    settings runs one L-BFGS stage each, from the previous stage's weights (a restart clears its memory).
 
-    Returns the tuned weights, biases and the iterations run (0 without both labels in ``d``).
+    Returns the tuned weights, biases and the iterations run in all (0 without both labels in ``d``).
     """
     threads = positive_int(threads, "the tuning's threads")
-    colliding = d <= 0.0
-    near = ~colliding & (d < settings.band)
-    if settings.iterations == 0 or colliding.all() or not near.any():
-        return weights, biases, 0
-    if settings.tangent_weight and tangents is None:
+    stages = (settings,) if isinstance(settings, LostRangeTuning) else tuple(settings)
+    if tangents is None and any(stage.tangent_weight and stage.iterations for stage in stages):
         raise InputError("the tuning's tangent_weight > 0 needs the surface samples and their normals "
                          "(fit(q, d, surface=..., surface_normal=...)); or set the tangent weight to 0")
     shapes = [w.shape for w in weights]
     sw = np.ones(len(target)) if sample_weight is None else sample_weight / sample_weight.mean()
+    colliding = d <= 0.0
+    theta, n_total = _pack(weights, biases), 0
     with ThreadPoolExecutor(threads) if threads > 1 else nullcontext() as pool:
-        res = minimize(
-            lambda th: surrogate_objective(th, shapes, x, target, sw, colliding, near, settings, tangents, pool)[:2],
-            _pack(weights, biases),
-            jac=True,
-            method="L-BFGS-B",
-            options={"maxiter": settings.iterations, "gtol": 1e-12, "ftol": 1e-15},
-            callback=None if callback is None else (lambda _: callback()),
-        )
-    tuned_w, tuned_b = _unpack(res.x, shapes)
-    return tuned_w, tuned_b, int(res.nit)
-
-
-def tune_in_stages(
-    weights: list[np.ndarray],
-    biases: list[np.ndarray],
-    x: np.ndarray,
-    target: np.ndarray,
-    d: np.ndarray,
-    sample_weight: np.ndarray | None,
-    stages: Sequence[LostRangeTuning],
-    callback: Callable[[], None] | None = None,
-    tangents: tuple[np.ndarray, np.ndarray] | None = None,
-    threads: int = 1,
-) -> tuple[list[np.ndarray], list[np.ndarray], int]:
-    """:func:`tune_lost_range` once per stage, each L-BFGS run from the previous one's weights (a restart
-    clears L-BFGS's memory). Returns the tuned weights, biases and the iterations run in all."""
-    n_total = 0
-    for stage in stages:
-        weights, biases, n = tune_lost_range(weights, biases, x, target, d, sample_weight, stage, callback=callback,
-                                             tangents=tangents, threads=threads)
-        n_total += n
-    return weights, biases, n_total
+        for stage in stages:
+            near = ~colliding & (d < stage.band)
+            if stage.iterations == 0 or colliding.all() or not near.any():
+                continue
+            res = minimize(
+                lambda th, near, stage: surrogate_objective(th, shapes, x, target, sw, colliding, near, stage,
+                                                            tangents, pool)[:2],
+                theta,
+                args=(near, stage),
+                jac=True,
+                method="L-BFGS-B",
+                options={"maxiter": stage.iterations, "gtol": 1e-12, "ftol": 1e-15},
+                callback=None if callback is None else (lambda _: callback()),
+            )
+            theta, n_total = res.x, n_total + int(res.nit)
+    tuned_w, tuned_b = _unpack(theta, shapes)
+    return tuned_w, tuned_b, n_total

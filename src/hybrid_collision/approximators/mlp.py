@@ -21,7 +21,7 @@ from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
-from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_in_stages
+from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
 from hybrid_collision.approximators.network import mlp_forward
 from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.approximators.training import subsample_saturated, surface_weights
@@ -305,7 +305,7 @@ class MLPApproximator(Approximator):
             for r in range(self.n_restarts):
                 reg, n_iter = self._train_one(x[tr], y[tr], sw_tr, d[tr], (mu, sigma), self.seed + r, bar)
                 weights, biases = self._fold(reg, mu, sigma)
-                weights, biases, n_tune = tune_in_stages(
+                weights, biases, n_tune = tune_lost_range(
                     weights, biases, x[tr], t[tr], d[tr], sw_tr, self.tunings, callback=lambda: bar.update(1),
                     tangents=tangents, threads=self.tune_threads,
                 )
