@@ -208,16 +208,19 @@ def test_row_options_layering():
     mine = _row_options(row, False, {"mlp": {"max_iter": 7, "hidden": [5]}, "svr": {"C": 1.0}})
     assert mine["max_iter"] == 7 and mine["hidden"] == [5] and "C" not in mine
     two_d = next(r for r in ROWS if r.pair == "solo12_2d" and r.method == "mlp")
-    assert _row_options(two_d, False, None) == dict(two_d.options)
+    assert _row_options(two_d, False, None) == {**two_d.options, **two_d.full_options}  # no 2-D pair budget in full
+    assert _row_options(two_d, True, None) == {**two_d.options, **QUICK_OPTIONS["solo12_2d"]["mlp"]}
     # a row's own quick budget wins over its options in --quick only, and the caller's over both
     notch = next(r for r in ROWS if r.quick_options)
     quick = _row_options(notch, True, None)
-    assert quick == {**notch.options, **notch.quick_options} and quick != _row_options(notch, False, None)
+    assert quick == {**notch.options, **QUICK_OPTIONS[notch.pair]["mlp"], **notch.quick_options}
+    assert quick != _row_options(notch, False, None)
     assert _row_options(notch, True, {"mlp": {"tune_iter": 3}})["tune_iter"] == 3
     # a row's own full-run recipe wins over the pair's full budget, in the full run only
     long = next(r for r in ROWS if r.full_options)
-    assert _row_options(long, False, None) == {**long.options, **FULL_OPTIONS[long.pair]["mlp"], **long.full_options}
-    assert _row_options(long, True, None) == {**long.options, **QUICK_OPTIONS[long.pair]["mlp"], **long.quick_options}
+    full_budget, quick_budget = FULL_OPTIONS.get(long.pair, {}).get("mlp", {}), QUICK_OPTIONS[long.pair]["mlp"]
+    assert _row_options(long, False, None) == {**long.options, **full_budget, **long.full_options}
+    assert _row_options(long, True, None) == {**long.options, **quick_budget, **long.quick_options}
     assert _row_options(long, False, {"mlp": {"tune_iter": 3}})["tune_iter"] == 3
 
 

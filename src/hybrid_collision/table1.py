@@ -94,7 +94,7 @@ PAIRS: dict[str, PairSpec] = {
 
 #: [4,20,1]: a sharp soft maximum (T = 0.5 mrad), the depth hinge and up to 16 000 tuning iterations
 #: carve the mesh's small free notches that the default tuning leaves filled in: 0.667 → 0.313 % lost
-#: range at the paper's sizes (benchmarks/approximator_probe.md). ``--quick`` stops at 8000.
+#: range at the paper's sizes (benchmarks/approximator_probe.md). ``--quick`` stops at 1500 (its ≤ 5-minute budget).
 NOTCH_TUNING = {"tune_temperature": 5e-4, "tune_depth_weight": 1000.0, "tune_iter": 16_000}
 #: 3-D Solo12: every free sample with dS < 0.5 rad in the lost-range term (default 0.1): the fits fill
 #: in free pockets deeper than 0.1 rad. Quick size: [6,18,1] 2.72 → 2.39 %, [6,48,18,1] 1.42 → 1.38 %;
@@ -116,14 +116,19 @@ LONG_NOTCH_TUNING = {**NOTCH_TUNING, "tune_iter": (8000, 2000, 2000), "tune_band
 #: 0.094); 4906 + 1209 s of tuning on 1 thread.
 TANGENT_TUNING = {"tune_iter": (8000, 2000), "tune_tangent_weight": 1.0, "tune_margin": 0.008}
 
+#: 2-D [4,8,1], full run only: the default tuning, L-BFGS restarted once (2000 + 2000 iterations). Paper's sizes, the
+#: table's dataset, base-fit seeds 0 / 1 / 2: 1.014 / 0.763 / 0.863 % → 0.851 / 0.780 / 0.888 % (AMD EPYC; the Intel
+#: Xeon of session 5 gave 0.83 % for seed 0 without the restart: the single run's L-BFGS path is sensitive to rounding).
+RESTARTED_TUNING = {"tune_iter": (2000, 2000)}
+
 ROWS: tuple[RowSpec, ...] = (
     RowSpec("solo12_2d", "svr", "313 SV", {"n_train": 2000, "n_support": 313}, figure="fig6"),
     RowSpec("solo12_2d", "svr", "47 SV", {"n_train": 2000, "n_support": 47}),
     RowSpec("solo12_2d", "fourier", "112 coeffs", {"n_coefficients": 112}),
     RowSpec("solo12_2d", "fourier", "47 coeffs", {"n_coefficients": 47}),
     RowSpec("solo12_2d", "fourier", "26 coeffs", {"n_coefficients": 26}),
-    RowSpec("solo12_2d", "mlp", "[4,8,1]", {"hidden": [8]}, figure="fig5"),
-    RowSpec("solo12_2d", "mlp", "[4,20,1]", {"hidden": [20], **NOTCH_TUNING}, quick_options={"tune_iter": 8000}),
+    RowSpec("solo12_2d", "mlp", "[4,8,1]", {"hidden": [8]}, figure="fig5", full_options=RESTARTED_TUNING),
+    RowSpec("solo12_2d", "mlp", "[4,20,1]", {"hidden": [20], **NOTCH_TUNING}, quick_options={"tune_iter": 1500}),
     RowSpec("solo12_3d", "mlp", "[6,18,1]", {"hidden": [18], **WIDE_BAND}, full_options=LONG_NOTCH_TUNING),
     RowSpec("solo12_3d", "mlp", "[6,48,18,1]", {"hidden": [48, 18], **WIDE_BAND}, full_options=TANGENT_TUNING),
     RowSpec("talos", "mlp", "[3,18,1]", {"hidden": [18]}),
@@ -139,14 +144,16 @@ FULL_SIZES: dict[str, Sizes] = {
 #: ``--quick``: small enough for ≤ 5 minutes on 2 cores, sampling included.
 QUICK_SIZES: dict[str, Sizes] = {
     "solo12_2d": Sizes(20_000, 4_000, 200),
-    "solo12_3d": Sizes(40_000, 10_000, 50),
+    "solo12_3d": Sizes(30_000, 6_000, 50),
     "talos": Sizes(20_000, 5_000, 40),
 }
 
-#: ``--quick``: shorter MLP training on the 3-D pairs (per pair, merged over the row options).
+#: ``--quick``: shorter MLP training (per pair, merged over the row options), so the whole run stays under 5 minutes on
+#: the slower 2-core machines (AMD EPYC: 520 s with 600 / 800 iterations in 3-D and the full 3000 + 2000 in 2-D).
 QUICK_OPTIONS: dict[str, dict[str, dict]] = {
-    "solo12_3d": {"mlp": {"max_iter": 600, "tune_iter": 600}},
-    "talos": {"mlp": {"max_iter": 800, "tune_iter": 800}},
+    "solo12_2d": {"mlp": {"max_iter": 1500, "tune_iter": 1000}},
+    "solo12_3d": {"mlp": {"max_iter": 200, "tune_iter": 200}},
+    "talos": {"mlp": {"max_iter": 500, "tune_iter": 500}},
 }
 
 #: Full mode: the 3-D Solo12 rows train 2000 + 1500 L-BFGS iterations on at most 150 000 samples
