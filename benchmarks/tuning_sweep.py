@@ -79,6 +79,9 @@ def parse_variant(spec: str) -> dict:
     if not isinstance(variant, dict):
         raise SystemExit(f"variant {spec!r} must be a JSON object of {sorted(fields)}, label, stages")
     stages = variant.get("stages", [{}])
+    if not isinstance(stages, list) or not stages or not all(isinstance(stage, dict) for stage in stages):
+        raise SystemExit(f"variant {spec!r}: \"stages\" must be a non-empty list of JSON objects (one per L-BFGS run), "
+                         f"got {stages!r}")
     for part in [variant, *stages]:
         unknown = set(part) - fields - {"label", "stages"}
         if unknown:

@@ -71,6 +71,9 @@ def test_tuning_on_two_threads_gives_the_same_weights_bit_for_bit():
         np.testing.assert_array_equal(a, b)
     with pytest.raises(InputError, match="threads"):
         tune_lost_range(base.weights_, base.biases_, x, target, d, weights, settings, tangents=tangents, threads=0)
+    for bad in ([], [settings, {"iterations": 5}]):
+        with pytest.raises(InputError, match="non-empty sequence"):
+            tune_lost_range(base.weights_, base.biases_, x, target, d, weights, bad, tangents=tangents)
 
 
 def test_bad_tuning_settings_are_refused():

@@ -37,6 +37,12 @@ def test_bad_variant_is_named(spec, words):
     assert words in str(err.value) and "temperature" in str(err.value)
 
 
+@pytest.mark.parametrize("stages", ["[]", '{"iterations": 5}', "[3]"])
+def test_stages_must_be_a_non_empty_list_of_objects(stages):
+    with pytest.raises(SystemExit, match="must be a non-empty list of JSON objects"):
+        sweep.parse_variant('{"stages": %s}' % stages)
+
+
 def test_bad_value_is_an_input_error():
     with pytest.raises(InputError, match="softness > 0"):
         sweep.parse_variant('{"softness": -1}')

@@ -162,6 +162,9 @@ def tune_lost_range(
     """
     threads = positive_int(threads, "the tuning's threads")
     stages = (settings,) if isinstance(settings, LostRangeTuning) else tuple(settings)
+    if not stages or not all(isinstance(stage, LostRangeTuning) for stage in stages):
+        raise InputError(f"the tuning needs a LostRangeTuning or a non-empty sequence of them (one per L-BFGS run), "
+                         f"got {settings!r}; for no tuning give LostRangeTuning(iterations=0)")
     if tangents is None and any(stage.tangent_weight and stage.iterations for stage in stages):
         raise InputError("the tuning's tangent_weight > 0 needs the surface samples and their normals "
                          "(fit(q, d, surface=..., surface_normal=...)); or set the tangent weight to 0")
