@@ -113,10 +113,12 @@ def test_floating_base_q_and_batch_shapes(solo_model, solo_lib):
     np.testing.assert_array_equal(out.distances, solo_lib.evaluate(q).distances)
     np.testing.assert_allclose(out.distances, solo_model.evaluate(full).distances, rtol=0, atol=1e-10)
     assert solo_lib.torque(q, np.zeros(12)).shape == (2, 3, 12)
-    assert not solo_lib.evaluate(q[0, 0], jacobians=False).jacobians.any()
+    only = solo_lib.evaluate(q[0, 0], jacobians=False)  # distances_only: no Jacobian array at all
+    assert only.jacobians is None
+    np.testing.assert_array_equal(only.distances, solo_lib.evaluate(q[0, 0]).distances)
     with pytest.raises(hc.InputError, match="shape"):
         solo_lib.evaluate(np.zeros(13))
-    with pytest.raises(hc.InputError, match="floating-base"):
+    with pytest.raises(hc.InputError, match=r"non-finite value \(NaN or inf\) at index \(0,\)"):
         solo_lib.evaluate(np.r_[np.nan, np.zeros(18)])
 
 

@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 
 import hybrid_collision as hc
+from hybrid_collision.backends.numpy_backend import NumpyBackend
 from hybrid_collision.build import build_model
 from hybrid_collision.model import load_model
 
@@ -48,8 +49,10 @@ def test_jacobians_match_finite_differences(model):
 
 
 def test_learned_rows_are_the_approximator_gradient(model):
+    """The numpy reference backend composes the approximators exactly (the other backends are
+    held to it in test_backends.py)."""
     q = _random_q(50, seed=2)
-    out = model.evaluate(q)
+    out = NumpyBackend(model).evaluate(q)
     for k, pair in enumerate(model.learned_pairs, start=20):
         q_r = q[:, pair.indices] * pair.signs
         np.testing.assert_array_equal(out.distances[:, k], pair.approximator.predict(q_r))
@@ -62,7 +65,7 @@ def test_learned_rows_are_the_approximator_gradient(model):
 
 def test_all_pairs_equal_per_pair(model):
     q = _random_q(30, seed=3)
-    out = model.evaluate(q)
+    out = NumpyBackend(model).evaluate(q)
     caps = model.capsule_model.evaluate(q)
     np.testing.assert_array_equal(out.distances[:, :20], caps.distances)
     np.testing.assert_array_equal(out.jacobians[:, :20], caps.jacobians)

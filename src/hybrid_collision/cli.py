@@ -246,14 +246,32 @@ def cmd_bench(args) -> int:
         _print_json(result)
         return 0
     print(f"machine: {result['machine']}")
-    print(f"model {result['model']}: {result['pairs']} pairs, distances + Jacobians, per configuration")
-    rows = [("python, one q", result.get("python_us")), ("python, batch", result.get("python_batch_us")),
-            ("C, one call", result.get("c_us")), ("C, batch loop", result.get("c_batch_us")),
-            ("C safety torque", result.get("c_torque_us")), ("C through ctypes", result.get("ctypes_us")),
-            ("coal exact meshes", result.get("coal_mesh_us"))]
-    for label, value in rows:
+    print(f"model {result['model']}: {result['pairs']} pairs ({result['capsule_pairs']} capsule), backend "
+          f"{result['backend']!r}; µs per configuration")
+    peer = result.get("peer_us")
+
+    def vs(value, base):
+        return f"  ({value / base:.2f}× the peer)" if value is not None and base else ""
+
+    rows = [
+        ("python, one q, d + J", result.get("python_us"), peer),
+        ("python, one q, d only", result.get("python_distances_us"), peer),
+        ("python, one q, out=", result.get("python_out_us"), peer),
+        ("python safety torque", result.get("torque_us"), None),
+        (f"python, batch of {result.get('python_batch')}", result.get("python_batch_us"), result.get("peer_batch_us")),
+        ("python, batch, d only", result.get("python_batch_distances_us"), result.get("peer_batch_us")),
+        ("numpy reference, one q", result.get("numpy_us"), None),
+        ("peer: pin + coal capsules, d only", peer, None),
+        ("peer, looped over the batch", result.get("peer_batch_us"), None),
+        ("C, one call", result.get("c_us"), None), ("C, batch loop", result.get("c_batch_us"), None),
+        ("C safety torque", result.get("c_torque_us"), None),
+        ("coal exact meshes", result.get("coal_mesh_us"), None),
+    ]
+    for label, value, base in rows:
         if value is not None:
-            print(f"  {label:<20s} {value:12.3f} µs")
+            print(f"  {label:<34s} {value:12.3f} µs{vs(value, base)}")
+    if result.get("python_batch_configs_per_s"):
+        print(f"  batch throughput: {result['python_batch_configs_per_s']:,.0f} configurations/s")
     return 0
 
 
@@ -425,7 +443,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_codegen)
 
-    p = sub.add_parser("bench", help="timings: Python, compiled C, coal meshes (same run)")
+    p = sub.add_parser("bench", help="timings: Python, the Pinocchio + coal capsule peer, compiled C, coal meshes (same run)")
     p.add_argument("model", metavar="MODEL", help="built-in model name (e.g. solo12) or a model file")
     p.add_argument("--out-dir", metavar="DIR", help="where to build the C (default: a temporary folder)")
     p.add_argument("--json", action="store_true", help="print one JSON object")

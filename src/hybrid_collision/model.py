@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hybrid_collision.backends import checked_backend
 from hybrid_collision.capsules.capsule import Capsule
 from hybrid_collision.capsules.model import CapsuleModel, CapsulePair
 from hybrid_collision.config import RobotSource
@@ -50,7 +51,15 @@ class LearnedPair:
 
 
 class HybridCollisionModel:
-    """All pairs of a robot. ``evaluate(q)`` → distances (..., P), Jacobians (..., P, n)."""
+    """All pairs of a robot. ``evaluate(q)`` → distances (..., P), Jacobians (..., P, n).
+
+    ``backend`` (:mod:`~hybrid_collision.backends`): ``"auto"`` (default, or
+    ``$HYBRID_COLLISION_BACKEND``: the compiled C where a compiler works, else CasADi), ``"c"``,
+    ``"casadi"`` or ``"numpy"`` (the reference). The compiled backends are built on first use from
+    the model as it is then; after changing a model in place (an approximator's offset, a
+    capsule), call :meth:`set_backend` to rebuild. ``cache_dir``: where the C backend keeps its
+    compiled kernels (default ``$HYBRID_COLLISION_CACHE`` or the user's cache folder).
+    """
 
     def __init__(
         self,
@@ -63,6 +72,9 @@ class HybridCollisionModel:
         gains: PairGains,
         torque_limit: float | None = None,
         info: dict | None = None,
+        *,
+        backend: str | None = None,
+        cache_dir=None,
     ):
         self.name = name
         self.robot = robot
@@ -77,6 +89,10 @@ class HybridCollisionModel:
         for k, value in vars(gains).items():
             if np.shape(value) != (len(self.pair_names),):
                 raise HybridCollisionError(f"gains.{k} must have one value per pair ({len(self.pair_names)})")
+        self._backend_name = checked_backend(backend)
+        self._cache_dir = cache_dir
+        self._impl = None
+        self._kernel = None  # the C backend's fast single-configuration entry, once built
 
     # -- description -------------------------------------------------------------------------
     @property
@@ -104,35 +120,57 @@ class HybridCollisionModel:
                 f"{len(self.learned_pairs)} learned pairs, n={self.nq})")
 
     # -- evaluation --------------------------------------------------------------------------
-    def evaluate(self, q, jacobians: bool = True) -> CollisionResult:
-        """Distances (..., P) and Jacobians (..., P, n) w.r.t. the joint velocities at ``q``.
+    @property
+    def backend(self) -> str:
+        """The backend in use: ``"c"``, ``"casadi"`` or ``"numpy"`` (building it if not yet done)."""
+        return (self._impl or self._evaluator()).backend
+
+    def set_backend(self, backend: str | None = "auto", *, cache_dir=None) -> HybridCollisionModel:
+        """Use ``backend`` from now on (built on the next call, from the model as it is then);
+        returns the model."""
+        self._backend_name = checked_backend(backend)
+        if cache_dir is not None:
+            self._cache_dir = cache_dir
+        self._impl = self._kernel = None
+        return self
+
+    def _evaluator(self):
+        from hybrid_collision.backends import make_backend
+
+        self._impl = make_backend(self, self._backend_name, cache_dir=self._cache_dir)
+        self._kernel = getattr(self._impl, "kernel", None)
+        return self._impl
+
+    def evaluate(self, q, jacobians: bool = True, *, out: CollisionResult | None = None) -> CollisionResult:
+        """Distances (..., P) and Jacobians (..., P, n) w.r.t. the joint velocities at ``q``
+        (the actuated joints, or a floating-base q whose base part is dropped).
 
         Capsule rows are in metres (eq. 2–3); learned rows in radians (eq. 7 approximated),
-        zero outside the pair's joints.
+        zero outside the pair's joints. ``jacobians=False`` computes distances only and returns
+        ``jacobians=None``. ``out``: a result of the same shape (an earlier one) to fill and
+        return instead of allocating one (control loops).
         """
-        q = self.robot_q(q)
-        batch = q.shape[:-1]
-        parts_d, parts_j = [], []
-        if self.capsule_model is not None:
-            caps = self.capsule_model.evaluate(q, jacobians=jacobians)
-            parts_d.append(caps.distances)
-            parts_j.append(caps.jacobians)
-        for pair in self.learned_pairs:
-            q_r = q[..., pair.indices] * pair.signs
-            row = np.zeros(batch + (self.nq,))
-            if jacobians:
-                d, grad = pair.approximator.predict_and_gradient(q_r)
-                row[..., pair.indices] = grad * pair.signs
-            else:
-                d = pair.approximator.predict(q_r)
-            parts_d.append(np.asarray(d)[..., None])
-            parts_j.append(row[..., None, :])
-        return CollisionResult(
-            distances=np.concatenate(parts_d, axis=-1),
-            jacobians=np.concatenate(parts_j, axis=-2),
-            pair_names=self.pair_names,
-            units=self.units,
-        )
+        kernel = self._kernel
+        if kernel is not None and out is None:  # one configuration straight into the compiled code
+            fast = kernel.evaluate(q) if jacobians else kernel.distances(q)
+            if fast is not None:
+                return fast
+        return (self._impl or self._evaluator()).evaluate(q, jacobians, out=out)
+
+    def safety_torque(self, q, v, *, out: np.ndarray | None = None) -> np.ndarray:
+        """The saturated safety torque (..., n) at ``(q, v)`` with the model's own gains and torque
+        limit (eq. 9–10): what the generated ``<p>_safety_torque`` computes. For other gains,
+        use :class:`~hybrid_collision.controller.SafetyController`."""
+        kernel = self._kernel
+        if kernel is not None and out is None:
+            tau = kernel.torque(q, v)
+            if tau is not None:
+                return tau
+        return (self._impl or self._evaluator()).torque(q, v, out=out)
+
+    def content_digest(self) -> str:
+        """SHA-256 of the model's content, as :meth:`save` stores it (equal models, equal digests)."""
+        return _digest(*self._state())
 
     # -- persistence -------------------------------------------------------------------------
     def _state(self) -> tuple[dict, dict[str, np.ndarray]]:
@@ -253,10 +291,12 @@ def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
     return meta, arrays
 
 
-def load_model(name_or_path) -> HybridCollisionModel:
-    """A shipped built-in model by name (e.g. ``"solo12"``) or a model file written by ``save``."""
+def load_model(name_or_path, *, backend: str | None = None, cache_dir=None) -> HybridCollisionModel:
+    """A shipped built-in model by name (e.g. ``"solo12"``) or a model file written by ``save``;
+    ``backend`` and ``cache_dir`` as in :class:`HybridCollisionModel`."""
     from hybrid_collision.approximators.io import approximator_from_state
 
+    backend = checked_backend(backend)
     text = str(name_or_path)
     if text in builtin_models():
         path = Path(str(resources.files("hybrid_collision") / "robots" / f"{text}_model.npz"))
@@ -295,7 +335,7 @@ def load_model(name_or_path) -> HybridCollisionModel:
             capsules={body: Capsule.from_dict(c) for body, c in meta["capsules"].items()},
             learned_pairs=learned,
             gains=PairGains(arrays["gains_d0"], arrays["gains_ke"], arrays["gains_kv"]),
-            torque_limit=meta["torque_limit"], info=meta.get("info", {}),
+            torque_limit=meta["torque_limit"], info=meta.get("info", {}), backend=backend, cache_dir=cache_dir,
         )
     except ModelFileError:
         raise

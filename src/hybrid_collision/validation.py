@@ -14,7 +14,7 @@ def as_finite_array(x, name: str, last_dim: int | tuple[int, ...] | None = None)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name} must be a numeric array, got {type(x).__name__}: {exc}") from None
     if last_dim is not None:
-        allowed = (last_dim,) if isinstance(last_dim, int) else tuple(last_dim)
+        allowed = (last_dim,) if isinstance(last_dim, int) else tuple(dict.fromkeys(last_dim))
         if arr.ndim == 0 or arr.shape[-1] not in allowed:
             want = " or ".join(str(a) for a in allowed)
             raise InputError(
@@ -22,8 +22,8 @@ def as_finite_array(x, name: str, last_dim: int | tuple[int, ...] | None = None)
                 f"pass one configuration per row"
             )
     if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))[0]
-        raise InputError(f"{name} contains a non-finite value (NaN or inf) at index {tuple(bad)}")
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        raise InputError(f"{name} contains a non-finite value (NaN or inf) at index {bad}")
     return arr
 
 
@@ -45,3 +45,13 @@ def int_at_least(value, name: str, minimum: int) -> int:
 def positive_int(value, name: str) -> int:
     """``value`` as an int if it is a whole number ≥ 1 (:func:`int_at_least`)."""
     return int_at_least(value, name, 1)
+
+
+def checked_out(array, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """``array`` if it is a writeable C-contiguous float64 array of ``shape`` (an ``out=`` buffer);
+    else an :class:`InputError` naming it."""
+    if (not isinstance(array, np.ndarray) or array.dtype != np.float64 or array.shape != shape
+            or not array.flags.c_contiguous or not array.flags.writeable):
+        got = f"{array.dtype} array of shape {array.shape}" if isinstance(array, np.ndarray) else type(array).__name__
+        raise InputError(f"{name} must be a writeable C-contiguous float64 array of shape {shape}, got {got}")
+    return array

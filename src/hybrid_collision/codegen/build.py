@@ -47,7 +47,7 @@ def find_compiler(cc: str | None = None) -> str:
     )
 
 
-def _run(cmd: list[str], what: str, timeout: float) -> None:
+def run_compiler(cmd: list[str], what: str, timeout: float) -> None:
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
     except subprocess.TimeoutExpired:
@@ -102,7 +102,7 @@ def compile_c(
     cmd = cmd + ["-o", tmp, str(c_path), "-lm"]
     start = time.perf_counter()
     try:
-        _run(cmd, f"compiling {c_path.name}", timeout)
+        run_compiler(cmd, f"compiling {c_path.name}", timeout)
         os.replace(tmp, library)
     finally:
         if os.path.exists(tmp):
@@ -115,4 +115,4 @@ def check_strict(c_path: str | Path, *, cc: str | None = None, std: str = "-std=
     c_path = Path(c_path)
     compiler = find_compiler(cc)
     flags = [std] + list(STRICT_FLAGS[1:])
-    _run([compiler, *flags, "-fsyntax-only", f"-I{c_path.parent}", str(c_path)], f"checking {c_path.name}", timeout)
+    run_compiler([compiler, *flags, "-fsyntax-only", f"-I{c_path.parent}", str(c_path)], f"checking {c_path.name}", timeout)

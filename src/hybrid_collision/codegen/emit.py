@@ -567,6 +567,11 @@ def _check_contract(functions: Mapping[str, ca.Function], n_pairs: int, nq: int)
             f"'distances' has shapes {got}, expected q {want[0][0]} -> d {want[1][0]}, J {want[1][1]} "
             f"(P = {n_pairs} pair names, nq = {nq})"
         )
+    if "distances_only" in functions:
+        g = functions["distances_only"]
+        shapes = [tuple(g.size_in(i)) for i in range(g.n_in())], [tuple(g.size_out(i)) for i in range(g.n_out())]
+        if len(shapes[0]) != 1 or shapes[0][0] not in ((nq, 1), (1, nq)) or shapes[1] != [(n_pairs, 1)]:
+            raise ConfigError(f"'distances_only' must map q[{nq}] -> d[{n_pairs}], got shapes {shapes}")
     if "safety_torque" in functions:
         t = functions["safety_torque"]
         shapes = [tuple(t.size_in(i)) for i in range(t.n_in())], [tuple(t.size_out(i)) for i in range(t.n_out())]
@@ -592,7 +597,7 @@ def emit_c(
     reads) into ``out_dir``.
 
     ``functions`` maps C names to CasADi functions; ``"distances"`` (q → d, J) is required,
-    ``"safety_torque"`` ((q, v) → tau) is checked when present, any other entry is emitted with
+    ``"distances_only"`` (q → d) and ``"safety_torque"`` ((q, v) → tau) are checked when present, any other entry is emitted with
     the same conventions (``int <p>_<name>(inputs..., outputs...)``, row-major dense arrays).
     ``precision="float"`` makes ``<p>_real`` (every array of the API) ``float``.
     ``fast_tanh`` computes ``tanh(x)`` as ``1 − 2 / (exp(2x) + 1)`` (one ``exp``, about 4×
@@ -619,8 +624,9 @@ def emit_c(
     upper = prefix.upper()
     real = "float" if precision == "float" else "double"
     m = _Math(precision)
-    forced = {"distances": (["q"], ["d", "J"]), "safety_torque": (["q", "v"], ["tau"])}
-    order = ["distances"] + (["safety_torque"] if "safety_torque" in functions else [])
+    forced = {"distances": (["q"], ["d", "J"]), "distances_only": (["q"], ["d"]),
+              "safety_torque": (["q", "v"], ["tau"])}
+    order = ["distances"] + [k for k in ("distances_only", "safety_torque") if k in functions]
     order += sorted(k for k in functions if k not in order)
     sx = {k: _as_sx_function(k, functions[k], cse) for k in order}
     specs = [_function_spec(k, sx[k], forced.get(k)) for k in order]

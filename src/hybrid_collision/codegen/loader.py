@@ -1,7 +1,8 @@
 """Load a compiled model library with ``ctypes`` and call it on batched numpy arrays.
 
-Every call goes through the C ``<p>_<name>_batch`` loop: one ctypes call per batch, not per
-configuration (ctypes releases the GIL during the call).
+Every call goes through the C ``<p>_<name>_batch`` loop: one ctypes call per chunk of a batch, not
+per configuration; ctypes releases the GIL during the call, so the chunks of a large batch run on
+several threads.
 """
 
 from __future__ import annotations
@@ -13,11 +14,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from hybrid_collision.batching import available_cores, run_chunks
 from hybrid_collision.codegen.emit import FunctionSpec, GeneratedCode
 from hybrid_collision.errors import InputError, ModelFileError
-from hybrid_collision.validation import as_finite_array
+from hybrid_collision.validation import as_finite_array, checked_out, positive_int
 
-_CHUNK = 1 << 24  # configurations per C call (keeps n and offsets far inside int / long)
 
 
 class CompiledDistances(NamedTuple):
@@ -35,7 +36,8 @@ class CompiledModel:
     >>> tau = lib.torque(q, v)
     """
 
-    def __init__(self, library: str | Path, code: GeneratedCode | str | Path) -> None:
+    def __init__(self, library: str | Path, code: GeneratedCode | str | Path, *, threads: int | None = None) -> None:
+        self.threads = available_cores() if threads is None else positive_int(threads, "threads")
         self.code = code if isinstance(code, GeneratedCode) else GeneratedCode.from_json(code)
         self.library_path = Path(library)
         if not self.library_path.is_file():
@@ -91,12 +93,22 @@ class CompiledModel:
         return names
 
     # -- calls -----------------------------------------------------------------------------------
-    def call(self, name: str, *inputs, check: bool = True) -> tuple[tuple[np.ndarray, ...], int]:
+    def has_function(self, name: str) -> bool:
+        """Whether the library was generated with the function ``name`` (e.g. ``"distances_only"``)."""
+        return name in self._batch
+
+    def call(self, name: str, *inputs, check: bool = True, out: tuple[np.ndarray, ...] | None = None,
+             threads: int | None = None) -> tuple[tuple[np.ndarray, ...], int]:
         """Evaluate the generated function ``name`` on batched inputs (..., rows[, cols]) (vectors:
         (..., size)). Returns the outputs (float64, batch shape + output shape; column vectors
         as (..., rows)) and the number of configurations the C code rejected as non-finite (their
         outputs are zero). The C code checks finiteness itself; with ``check`` (default) a rejected
-        input raises :class:`InputError` naming it, with ``check=False`` its outputs are zero."""
+        input raises :class:`InputError` naming it, with ``check=False`` its outputs are zero.
+
+        The batch runs in chunks of :data:`~hybrid_collision.batching.CHUNK` configurations written
+        straight into the outputs (memory: the outputs plus a chunk), on ``threads`` threads
+        (default :attr:`threads`; the C calls release the GIL). ``out``: float64 arrays of the
+        outputs' shapes to fill instead of new ones (double builds)."""
         try:
             spec, fn, out_shapes = self._batch[name]
         except KeyError:
@@ -106,19 +118,23 @@ class CompiledModel:
         arrays = [self._input(a, x) for a, x in zip(spec.inputs, inputs)]
         batch = arrays[0].shape[:-1]
         if len(arrays) > 1 and any(x.shape[:-1] != batch for x in arrays[1:]):
-            batch = np.broadcast_shapes(*(x.shape[:-1] for x in arrays))
+            try:
+                batch = np.broadcast_shapes(*(x.shape[:-1] for x in arrays))
+            except ValueError:
+                shapes = ", ".join(f"{a.name} {x.shape}" for a, x in zip(spec.inputs, arrays))
+                raise InputError(f"{name}: the inputs must have broadcastable batch shapes ({shapes})") from None
             arrays = [np.broadcast_to(x, batch + x.shape[-1:]) for x in arrays]
         n = math.prod(batch)
-        with np.errstate(over="ignore", invalid="ignore"):  # float build: overflow -> inf -> rejected by C
-            flat = [np.ascontiguousarray(x.reshape(n, x.shape[-1]), dtype=self.dtype) for x in arrays]
-        outs = [np.empty((n,) + shape, dtype=self.dtype) for shape in out_shapes]
-        bad = 0
-        if n <= _CHUNK:
-            bad = int(fn(n, *[x.ctypes.data for x in flat + outs]))
-        else:
-            for start in range(0, n, _CHUNK):
-                stop = min(n, start + _CHUNK)
-                bad += int(fn(stop - start, *[x[start:stop].ctypes.data for x in flat + outs]))
+        # (n, size) views where the layout allows it; a chunk is converted / copied only when it must be
+        flat = [x.reshape(n, x.shape[-1]) for x in arrays]
+        outs = self._outputs(name, n, batch, out_shapes, out)
+
+        def block(start: int, stop: int) -> int:
+            with np.errstate(over="ignore", invalid="ignore"):  # float build: overflow -> inf -> rejected by C
+                ins = [np.ascontiguousarray(x[start:stop], dtype=self.dtype) for x in flat]
+            return int(fn(stop - start, *[a.ctypes.data for a in ins], *[o[start:stop].ctypes.data for o in outs]))
+
+        bad = run_chunks(n, block, threads=self.threads if threads is None else threads)
         if bad and check:
             # the C code found a non-finite input: name it (InputError), else it overflowed float
             for a, x in zip(spec.inputs, arrays):
@@ -127,10 +143,23 @@ class CompiledModel:
                 f"{name}: an input is outside the range of this float build (|x| > 3.4e38); "
                 "use the double build"
             )
+        if out is not None:
+            return tuple(out), bad
         shaped = tuple(o.reshape(batch + o.shape[1:]) for o in outs)
         if self.dtype != np.float64:
             shaped = tuple(o.astype(np.float64) for o in shaped)
         return shaped, bad
+
+    def _outputs(self, name, n, batch, out_shapes, out) -> list[np.ndarray]:
+        """(n, ...) arrays the C code writes: new ones, or views of the caller's ``out``."""
+        if out is None:
+            return [np.empty((n,) + shape, dtype=self.dtype) for shape in out_shapes]
+        if self.dtype != np.float64:
+            raise InputError(f"{name}: out= needs the double build (this library is {self.code.precision})")
+        if len(out) != len(out_shapes):
+            raise InputError(f"{name}: out= needs {len(out_shapes)} arrays, got {len(out)}")
+        return [checked_out(o, batch + shape, f"out[{k}]").reshape((n,) + shape)
+                for k, (o, shape) in enumerate(zip(out, out_shapes))]
 
     @staticmethod
     def _input(arg, x) -> np.ndarray:

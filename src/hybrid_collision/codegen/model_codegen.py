@@ -9,6 +9,7 @@ generate, compile, load, reload.
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import hashlib
 import json
@@ -23,7 +24,7 @@ from hybrid_collision.codegen.loader import CompiledModel
 from hybrid_collision.codegen.model_function import ModelFunctions, build_model_functions
 from hybrid_collision.errors import ConfigError, InputError, ModelFileError
 from hybrid_collision.result import CollisionResult
-from hybrid_collision.validation import as_finite_array
+from hybrid_collision.validation import as_finite_array, checked_out
 
 #: Key of the model description inside the C build's JSON sidecar.
 MODEL_INFO_KEY = "hybrid_model"
@@ -31,16 +32,20 @@ MODEL_INFO_VERSION = 1
 
 
 class CompiledCollisionModel(CompiledModel):
-    """The compiled C of a hybrid collision model, called through ctypes.
+    """The compiled C of a hybrid collision model, called from Python.
 
     ``evaluate(q)`` returns the same :class:`CollisionResult` as the model's own ``evaluate``
     (pair names, units), ``torque(q, v)`` the saturated safety torque of eq. 9–10. Both take
     batches ``(..., n)`` (a floating-base ``q`` of the robot's full size is accepted, its base
-    part dropped) and run them in the C ``_batch`` loop: one ctypes call per batch.
+    part dropped). One configuration as a float64 array goes through the thin fast-call extension
+    (:mod:`~hybrid_collision.codegen.fastcall`) straight into the C function; batches run the C
+    ``_batch`` loop in chunks, on every core. ``out=`` fills preallocated arrays (control loops).
     """
 
-    def __init__(self, library, code) -> None:
-        super().__init__(library, code)
+    backend = "c"
+
+    def __init__(self, library, code, *, threads: int | None = None, fastcall: bool = True) -> None:
+        super().__init__(library, code, threads=threads)
         info = self.code.info.get(MODEL_INFO_KEY)
         if not isinstance(info, dict) or info.get("version") != MODEL_INFO_VERSION:
             raise ModelFileError(
@@ -53,36 +58,89 @@ class CompiledCollisionModel(CompiledModel):
         self.generation = dict(info)
         if len(self.units) != self.n_pairs:
             raise ModelFileError("units and pair names of the C build description disagree; regenerate")
+        self._names = list(self.pair_names)
+        #: the fast-call entry (``_hc_fastcall.Kernel``) of single configurations, or None
+        self.kernel = None
+        #: why single calls go through ctypes instead of the fast-call extension (None: they do not)
+        self.fastcall_unavailable: str | None = "disabled (fastcall=False)"
+        if fastcall and self.code.precision == "double":
+            self.kernel, self.fastcall_unavailable = self._fast_kernel()
+        elif fastcall:
+            self.fastcall_unavailable = "float build (the extension calls double functions)"
+
+    def _fast_kernel(self):
+        from hybrid_collision.codegen.fastcall import load_fastcall
+
+        module = load_fastcall()
+        if isinstance(module, str):
+            return None, module
+
+        def address(name: str) -> int | None:
+            return ctypes.cast(self.symbol(name), ctypes.c_void_p).value if self.has_function(name) else None
+
+        kernel = module.Kernel(address("distances"), address("distances_only"), address("safety_torque"),
+                               self.nq, self.full_nq, self.n_pairs, self._dll, CollisionResult, self._names,
+                               self.units)
+        return kernel, None
 
     @property
     def name(self) -> str:
         return self.code.name
 
     def _q(self, q) -> np.ndarray:
-        allowed = (self.nq,) if self.full_nq == self.nq else (self.nq, self.full_nq)
-        try:
-            arr = np.asarray(q, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"q must be a numeric array, got {type(q).__name__}: {exc}") from None
-        if arr.ndim == 0 or arr.shape[-1] not in allowed:
-            want = " or ".join(str(a) for a in allowed)
-            raise InputError(f"q must have shape (..., {want}), got {arr.shape}; pass one configuration per row")
-        if arr.shape[-1] != self.nq:
-            as_finite_array(arr[..., : self.full_nq - self.nq], "q (floating-base part)")
-            arr = arr[..., self.full_nq - self.nq :]
-        return arr
+        """``q`` (..., n) or a floating-base (..., full nq), checked finite; the actuated part."""
+        arr = as_finite_array(q, "q", (self.nq, self.full_nq))
+        return arr if arr.shape[-1] == self.nq else arr[..., self.full_nq - self.nq :]
 
-    def evaluate(self, q, jacobians: bool = True) -> CollisionResult:
+    def evaluate(self, q, jacobians: bool = True, *, out: CollisionResult | None = None) -> CollisionResult:
         """Distances (..., P) and Jacobians (..., P, n) at ``q`` from the compiled code;
-        ``jacobians=False`` returns zero Jacobians, as the Python model does."""
-        (d, jac), _ = self.call("distances", self._q(q))
-        if not jacobians:
-            jac = np.zeros_like(jac)
+        ``jacobians=False`` runs ``<p>_distances_only`` and returns no Jacobian array (``None``).
+        ``out``: a result of the same shape (e.g. an earlier one) whose arrays are filled and returned."""
+        kernel = self.kernel
+        if kernel is not None:
+            if out is None:
+                fast = kernel.evaluate(q) if jacobians else kernel.distances(q)
+                if fast is not None:
+                    return fast
+            elif (kernel.evaluate_into(q, out.distances, out.jacobians) if jacobians
+                  else kernel.distances_into(q, out.distances)):
+                return out
+        return self._evaluate(q, jacobians, out)
+
+    def _evaluate(self, q, jacobians: bool, out: CollisionResult | None) -> CollisionResult:
+        q = self._q(q)
+        if out is not None:
+            checked_out(out.distances, q.shape[:-1] + (self.n_pairs,), "out.distances")
+            if jacobians:
+                checked_out(out.jacobians, q.shape[:-1] + (self.n_pairs, self.nq), "out.jacobians")
+        if not jacobians and self.has_function("distances_only"):
+            (d,), _ = self.call("distances_only", q, out=None if out is None else (out.distances,))
+            jac = None
+        else:
+            target = None if out is None or not jacobians else (out.distances, out.jacobians)
+            if out is not None and not jacobians:
+                raise InputError("this library has no distances_only function: evaluate with jacobians=True")
+            (d, jac), _ = self.call("distances", q, out=target)
+            jac = jac if jacobians else None
+        if out is not None:
+            return out
         return CollisionResult(distances=d, jacobians=jac, pair_names=list(self.pair_names), units=list(self.units))
 
-    def torque(self, q, v) -> np.ndarray:
-        """Saturated safety torque (..., n) at (q, v) (eq. 9–10), from ``<p>_safety_torque``."""
-        return super().torque(self._q(q), v)
+    def torque(self, q, v, *, out: np.ndarray | None = None) -> np.ndarray:
+        """Saturated safety torque (..., n) at (q, v) (eq. 9–10), from ``<p>_safety_torque``;
+        ``out``: a float64 array of that shape to fill and return."""
+        kernel = self.kernel
+        if kernel is not None:
+            if out is None:
+                tau = kernel.torque(q, v)
+                if tau is not None:
+                    return tau
+            elif kernel.torque(q, v, out):
+                return out
+        if "safety_torque" not in self._batch:
+            raise InputError("this library was generated without a 'safety_torque' function")
+        (tau,), _ = self.call("safety_torque", self._q(q), v, out=None if out is None else (out,))
+        return tau
 
     def __repr__(self) -> str:
         return (f"CompiledCollisionModel({self.name!r}: prefix {self.prefix!r}, {self.n_pairs} pairs, n={self.nq}, "
@@ -177,7 +235,8 @@ def _sources_digest(code: GeneratedCode) -> str:
     return hashlib.sha256(header + source).hexdigest()
 
 
-def load_compiled(path, *, compile_missing: bool = True, cc: str | None = None) -> CompiledCollisionModel:
+def load_compiled(path, *, compile_missing: bool = True, cc: str | None = None,
+                  threads: int | None = None) -> CompiledCollisionModel:
     """Reload a model built by :func:`generate_c`: ``path`` is its output folder (holding one
     build description ``<prefix>.json``) or the ``.json`` itself. The sources must be the ones
     generated (SHA-256 checked); a missing library is compiled again when ``compile_missing``."""
@@ -215,4 +274,4 @@ def load_compiled(path, *, compile_missing: bool = True, cc: str | None = None) 
         info = dict(info, library=library.name, compile_seconds=build.seconds, compile_command=_command(build))
         code = dataclasses.replace(code, info={**code.info, MODEL_INFO_KEY: info})
         _write_description(code)
-    return CompiledCollisionModel(library, code)
+    return CompiledCollisionModel(library, code, threads=threads)

@@ -1,5 +1,5 @@
-"""The whole hybrid model as CasADi SX functions (paper §IV-B): ``distances`` q → (d[P], J[P × n])
-and ``safety_torque`` (q, v) → τ[n] (eq. 9–10, with the model's gains and torque limit).
+"""The whole hybrid model as CasADi SX functions (paper §IV-B): ``distances`` q → (d[P], J[P × n]),
+``distances_only`` q → d[P] (the same graph without the Jacobian) and ``safety_torque`` (q, v) → τ[n] (eq. 9–10, with the model's gains and torque limit).
 
 One graph: forward kinematics (:class:`SymbolicKinematics`, each placement built once and
 shared), capsule pairs (:mod:`~hybrid_collision.codegen.capsule_terms`: shared segment kernel,
@@ -26,6 +26,7 @@ class ModelFunctions:
     """The CasADi functions of one model and what the C side needs to know about them."""
 
     distances: ca.Function
+    distances_only: ca.Function
     safety_torque: ca.Function
     pair_names: list[str]
     units: list[str]
@@ -33,8 +34,9 @@ class ModelFunctions:
     info: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, ca.Function]:
-        """``{"distances": ..., "safety_torque": ...}`` for :func:`emit_c`."""
-        return {"distances": self.distances, "safety_torque": self.safety_torque}
+        """``{"distances": ..., "distances_only": ..., "safety_torque": ...}`` for :func:`emit_c`."""
+        return {"distances": self.distances, "distances_only": self.distances_only,
+                "safety_torque": self.safety_torque}
 
 
 def _odd_trig_shared(expr: ca.SX, inputs: list[ca.SX]) -> ca.SX:
@@ -155,10 +157,11 @@ def build_model_functions(model) -> ModelFunctions:
     v = ca.SX.sym("v", nq)
     tau = safety_torque_expr(d, jac, v, model.gains, _torque_limit(model))
     dist_fn = ca.Function("distances", [q], [d, jac], ["q"], ["d", "J"])
+    only_fn = ca.Function("distances_only", [q], [d], ["q"], ["d"])
     torque_fn = ca.Function("safety_torque", [q, v], [tau], ["q", "v"], ["tau"])
     info = {
         "n_capsule_pairs": len(model.capsule_pairs),
         "n_learned_pairs": len(model.learned_pairs),
         "jacobian_nnz": int(jac.nnz()),
     }
-    return ModelFunctions(dist_fn, torque_fn, list(model.pair_names), list(model.units), nq, info)
+    return ModelFunctions(dist_fn, only_fn, torque_fn, list(model.pair_names), list(model.units), nq, info)

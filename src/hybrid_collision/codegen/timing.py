@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid_collision.codegen.build import OPT_FLAGS, STRICT_FLAGS, CompileError, _run, find_compiler
+from hybrid_collision.codegen.build import OPT_FLAGS, STRICT_FLAGS, CompileError, find_compiler, run_compiler
 from hybrid_collision.codegen.emit import GeneratedCode
 
 
@@ -122,10 +122,10 @@ def time_c(
         harness.write_text(_harness(code, name, samples), encoding="ascii")
         obj = tmp / "model.o"
         inc = f"-I{code.c_path.parent}"
-        _run([compiler, *STRICT_FLAGS, *opt_flags, *extra_flags, inc, "-c", str(code.c_path), "-o", str(obj)],
+        run_compiler([compiler, *STRICT_FLAGS, *opt_flags, *extra_flags, inc, "-c", str(code.c_path), "-o", str(obj)],
              "compiling the model", 600)
         exe = tmp / "harness"
-        _run([compiler, "-O2", inc, str(harness), str(obj), "-o", str(exe), "-lm"], "compiling the harness", 600)
+        run_compiler([compiler, "-O2", inc, str(harness), str(obj), "-o", str(exe), "-lm"], "compiling the harness", 600)
 
         def run(n: int, reps: int) -> tuple[list[float], list[float]]:
             try:
@@ -213,10 +213,10 @@ def count_instructions(
         harness.write_text(_count_harness(code, name, samples), encoding="ascii")
         obj = tmp / "model.o"
         inc = f"-I{code.c_path.parent}"
-        _run([compiler, *STRICT_FLAGS, *opt_flags, *extra_flags, inc, "-c", str(code.c_path), "-o", str(obj)],
+        run_compiler([compiler, *STRICT_FLAGS, *opt_flags, *extra_flags, inc, "-c", str(code.c_path), "-o", str(obj)],
              "compiling the model", 600)
         exe = tmp / "count"
-        _run([compiler, "-O1", inc, str(harness), str(obj), "-o", str(exe), "-lm"], "compiling the harness", 600)
+        run_compiler([compiler, "-O1", inc, str(harness), str(obj), "-o", str(exe), "-lm"], "compiling the harness", 600)
         out_file = tmp / "callgrind.out"
         cmd = [valgrind, "--tool=callgrind", f"--callgrind-out-file={out_file}", f"--toggle-collect={symbol}",
                str(exe), str(int(calls))]

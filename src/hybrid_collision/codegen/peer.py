@@ -1,0 +1,44 @@
+"""The peer ``bench`` compares against: Pinocchio + coal with capsule geometries on the model's own
+capsule pairs — what a user would write instead of this library (distances only, no Jacobians)."""
+
+from __future__ import annotations
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+
+class CapsulePeer:
+    """``pin.computeDistances`` over one coal ``Capsule`` per body (the model's fitted capsules,
+    same placement) and one collision pair per capsule pair of the model, in its order."""
+
+    def __init__(self, model) -> None:
+        robot = model.robot
+        self.model = robot.model
+        self.geometry = pin.GeometryModel()
+        ids: dict[str, int] = {}
+        for pair in model.capsule_pairs:
+            for body in (pair.body_a, pair.body_b):
+                if body in ids:
+                    continue
+                capsule = model.capsules[body]
+                frame_id = robot.body_frame_id(body)
+                frame = self.model.frames[frame_id]
+                rotation, center = capsule.frame()
+                placement = frame.placement * pin.SE3(rotation, center)
+                shape = coal.Capsule(capsule.radius, capsule.length)  # coal: full length of the segment
+                ids[body] = self.geometry.addGeometryObject(
+                    pin.GeometryObject(f"{body}_capsule", frame.parentJoint, frame_id, placement, shape))
+            self.geometry.addCollisionPair(pin.CollisionPair(ids[pair.body_a], ids[pair.body_b]))
+        self.data = self.model.createData()
+        self.geometry_data = pin.GeometryData(self.geometry)
+        self.n_pairs = len(model.capsule_pairs)
+
+    def compute(self, q: np.ndarray) -> None:
+        """``pin.computeDistances`` at one configuration (the timed call)."""
+        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
+
+    def __call__(self, q) -> np.ndarray:
+        """Distances (P_capsule,) at one configuration ``q`` (n,), in the model's capsule-pair order."""
+        self.compute(np.asarray(q, dtype=float))
+        return np.array([r.min_distance for r in self.geometry_data.distanceResults])
