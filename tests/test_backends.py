@@ -82,8 +82,12 @@ BAD_INPUTS = [
     (np.array([0.0] * 5 + [np.nan] + [0.0] * 6), "non-finite"),
     (np.array([np.inf] + [0.0] * 18), "non-finite"),  # in the floating-base part
     (np.array([[0.0] * 12, [0.0] * 11 + [-np.inf]]), "non-finite"),
-    ("twelve", "numeric"),
-    (None, "shape"),
+    ("twelve", "real numbers, got text"),
+    (None, "numeric array, got NoneType"),
+    ([0.0] * 11 + [None], "numeric array"),
+    (np.zeros(12) + 1j, "complex numbers"),
+    (np.zeros(12, dtype=bool), "booleans"),
+    ([str(x) for x in range(12)], "real numbers, got text"),
 ]
 
 

@@ -12,9 +12,11 @@ import pytest
 from hybrid_collision.build import build_capsule_model
 from hybrid_collision.codegen.bench import MeshDistances, bench_model, pair_bodies
 from hybrid_collision.codegen.emit import emit_c
+from hybrid_collision.codegen.peer import CapsulePeer
 from hybrid_collision.codegen.timing import count_instructions
 
-DESIGN_KEYS = {"machine", "python_us", "python_batch_us", "c_us", "c_batch_us", "coal_mesh_us"}
+DESIGN_KEYS = {"machine", "python_us", "python_batch_us", "c_us", "c_batch_us", "coal_mesh_us",
+               "peer_us", "python_vs_peer"}  # DESIGN §6 and §11
 
 
 def test_mesh_distances_bound_the_conservative_capsules(solo12, solo12_config):
@@ -47,9 +49,24 @@ def test_bench_model_reports_the_design_keys(solo12, solo12_config):
                     instructions=False)
     assert DESIGN_KEYS <= set(r)
     json.dumps(r)  # the CLI prints it as JSON
-    for key in DESIGN_KEYS - {"machine"} | {"c_torque_us", "codegen_seconds", "compile_seconds"}:
+    for key in DESIGN_KEYS - {"machine"} | {"c_torque_us", "codegen_seconds", "compile_seconds", "torque_us",
+                                            "python_distances_us", "numpy_us", "peer_batch_us"}:
         assert np.isfinite(r[key]) and r[key] > 0, key
     assert r["pairs"] == 20 and r["instructions"] is None and r["operations"]["distances"] > 0
+    assert r["backend"] == model.backend == "c"
+    assert r["python_vs_peer"] == pytest.approx(r["python_us"] / r["peer_us"])
+
+
+def test_the_peer_computes_the_same_capsule_distances(solo12, solo12_config):
+    """The peer (coal capsules through Pinocchio) is the same geometry as our capsule pairs."""
+    model = build_capsule_model(solo12_config, solo12)
+    peer = CapsulePeer(model)
+    q = np.random.default_rng(1).uniform(-np.pi, np.pi, (200, 12))
+    ours = model.evaluate(q).distances
+    theirs = np.array([peer(x) for x in q])
+    apart = ours > 1e-6  # coal reports interpenetrating capsules differently; compare where apart
+    assert apart.mean() > 0.5
+    np.testing.assert_allclose(theirs[apart], ours[apart], rtol=0, atol=1e-9)
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")

@@ -101,11 +101,11 @@ def _read_q(args, nq_options) -> np.ndarray:
 def cmd_evaluate(args) -> int:
     from hybrid_collision.model import load_model
 
-    model = load_model(args.model)
+    model = load_model(args.model, backend=args.backend)
     q = model.robot_q(_read_q(args, None), "q")
     out = model.evaluate(q, jacobians=args.jacobian)
     if args.json:
-        _print_json(out.as_dict(jacobians=args.jacobian))
+        _print_json({**out.as_dict(jacobians=args.jacobian), "backend": model.backend})
         return 0
     d = np.atleast_2d(out.distances)
     for i, row in enumerate(d):
@@ -192,7 +192,7 @@ def cmd_simulate(args) -> int:
     from hybrid_collision.simulation.figures import plot_simulation
     from hybrid_collision.simulation.run import simulate
 
-    model = load_model(args.model)
+    model = load_model(args.model, backend=args.backend)
     options = {} if args.torque_limit is None else {"torque_limit": args.torque_limit}
     result = simulate(model, args.motion, safety=not args.no_safety, duration=args.duration,
                       progress=_progress(args) is not False, **options)
@@ -241,7 +241,7 @@ def cmd_bench(args) -> int:
     from hybrid_collision.codegen import bench_model
     from hybrid_collision.model import json_safe, load_model
 
-    result = json_safe(bench_model(load_model(args.model), out_dir=args.out_dir))
+    result = json_safe(bench_model(load_model(args.model, backend=args.backend), out_dir=args.out_dir))
     if args.json:
         _print_json(result)
         return 0
@@ -402,6 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="one configuration: the actuated joints (or a full floating-base q)")
     p.add_argument("--q-file", metavar="FILE", help="configurations, one per row (.npy or text)")
     p.add_argument("--jacobian", action="store_true", help="also the Jacobian rows (w.r.t. joint velocities)")
+    p.add_argument("--backend", choices=["auto", "c", "casadi", "numpy"],
+                   help="where distances are computed: the compiled C (default where a compiler works), CasADi, or the "
+                        "numpy reference (default: $HYBRID_COLLISION_BACKEND or auto)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_evaluate)
     p = sub.add_parser("build", help="the whole pipeline (capsules, sampling, training, calibration) → one model file")
@@ -433,6 +436,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, help="seconds to simulate (default: the motion's)")
     p.add_argument("--torque-limit", type=float, help="per-joint actuator limit, N·m (default 2.7)")
     p.add_argument("--plot", metavar="FILE", help="write paper Fig. 8/9-style plots (PNG)")
+    p.add_argument("--backend", choices=["auto", "c", "casadi", "numpy"],
+                   help="where distances are computed: the compiled C (default where a compiler works), CasADi, or the "
+                        "numpy reference (default: $HYBRID_COLLISION_BACKEND or auto)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("codegen", help="ANSI-C (C89) code of the whole model: distances, Jacobians, safety torque")
@@ -446,6 +452,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="timings: Python, the Pinocchio + coal capsule peer, compiled C, coal meshes (same run)")
     p.add_argument("model", metavar="MODEL", help="built-in model name (e.g. solo12) or a model file")
     p.add_argument("--out-dir", metavar="DIR", help="where to build the C (default: a temporary folder)")
+    p.add_argument("--backend", choices=["auto", "c", "casadi", "numpy"],
+                   help="where distances are computed: the compiled C (default where a compiler works), CasADi, or the "
+                        "numpy reference (default: $HYBRID_COLLISION_BACKEND or auto)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser("train", help="fit, calibrate and score an approximator on a dataset")

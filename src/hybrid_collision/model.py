@@ -125,6 +125,12 @@ class HybridCollisionModel:
         """The backend in use: ``"c"``, ``"casadi"`` or ``"numpy"`` (building it if not yet done)."""
         return (self._impl or self._evaluator()).backend
 
+    @property
+    def evaluator(self):
+        """The backend's evaluator (built if not yet done): the
+        :class:`~hybrid_collision.codegen.model_codegen.CompiledCollisionModel` on ``"c"``."""
+        return self._impl or self._evaluator()
+
     def set_backend(self, backend: str | None = "auto", *, cache_dir=None) -> HybridCollisionModel:
         """Use ``backend`` from now on (built on the next call, from the model as it is then);
         returns the model."""

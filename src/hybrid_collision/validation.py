@@ -7,12 +7,29 @@ import numpy as np
 from hybrid_collision.errors import InputError
 
 
-def as_finite_array(x, name: str, last_dim: int | tuple[int, ...] | None = None) -> np.ndarray:
-    """``x`` as a float64 array with a last axis of ``last_dim`` (one of, if a tuple), all finite."""
+_REFUSED_KINDS = {"b": "booleans", "c": "complex numbers (the imaginary part would be lost)",
+                  "U": "text", "S": "text", "M": "dates", "m": "time spans", "V": "raw records"}
+
+
+def as_real_array(x, name: str) -> np.ndarray:
+    """``x`` as a float64 array if it holds real numbers (ints or floats); booleans, complex numbers,
+    text and ``None`` are refused by name rather than converted."""
     try:
-        arr = np.asarray(x, dtype=np.float64)
+        raw = x if isinstance(x, np.ndarray) else np.asarray(x)
+        if raw.dtype.kind == "O" and any(v is None for v in raw.flat):
+            raise TypeError("it holds None")
+        arr = raw.astype(np.float64, copy=False) if raw.dtype.kind not in _REFUSED_KINDS else None
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name} must be a numeric array, got {type(x).__name__}: {exc}") from None
+    if arr is None:
+        what = _REFUSED_KINDS[raw.dtype.kind]
+        raise InputError(f"{name} must be a numeric array of real numbers, got {what} ({raw.dtype})")
+    return arr
+
+
+def as_finite_array(x, name: str, last_dim: int | tuple[int, ...] | None = None) -> np.ndarray:
+    """``x`` as a float64 array with a last axis of ``last_dim`` (one of, if a tuple), all finite."""
+    arr = as_real_array(x, name)
     if last_dim is not None:
         allowed = (last_dim,) if isinstance(last_dim, int) else tuple(dict.fromkeys(last_dim))
         if arr.ndim == 0 or arr.shape[-1] not in allowed:

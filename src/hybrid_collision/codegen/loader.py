@@ -17,7 +17,7 @@ import numpy as np
 from hybrid_collision.batching import available_cores, run_chunks
 from hybrid_collision.codegen.emit import FunctionSpec, GeneratedCode
 from hybrid_collision.errors import InputError, ModelFileError
-from hybrid_collision.validation import as_finite_array, checked_out, positive_int
+from hybrid_collision.validation import as_finite_array, as_real_array, checked_out, positive_int
 
 
 
@@ -163,10 +163,7 @@ class CompiledModel:
 
     @staticmethod
     def _input(arg, x) -> np.ndarray:
-        try:
-            arr = np.asarray(x, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"{arg.name} must be a numeric array, got {type(x).__name__}: {exc}") from None
+        arr = as_real_array(x, arg.name)
         if arr.ndim == 0 or arr.shape[-1] != arg.size:
             raise InputError(f"{arg.name} must have shape (..., {arg.size}), got {arr.shape}; one configuration per row")
         return arr
