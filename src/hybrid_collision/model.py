@@ -86,9 +86,7 @@ class HybridCollisionModel:
         self.gains = gains
         self.torque_limit = torque_limit
         self.info = dict(info or {})
-        for k, value in vars(gains).items():
-            if np.shape(value) != (len(self.pair_names),):
-                raise HybridCollisionError(f"gains.{k} must have one value per pair ({len(self.pair_names)})")
+        self._check()
         self._backend_name = checked_backend(backend)
         self._cache_dir = cache_dir
         self._impl = None
@@ -118,6 +116,46 @@ class HybridCollisionModel:
     def __repr__(self) -> str:
         return (f"HybridCollisionModel({self.name!r}: {len(self.capsule_pairs)} capsule pairs, "
                 f"{len(self.learned_pairs)} learned pairs, n={self.nq})")
+
+    def _check(self) -> None:
+        """The same checks for a model built, loaded or assembled by hand: unique pairs, each
+        learned pair's joints, signs and approximator consistent, gains and torque limit usable."""
+        names = self.pair_names
+        seen: dict[frozenset, str] = {}
+        for name in names:
+            sides = frozenset(name.split(":"))
+            if sides in seen:
+                raise HybridCollisionError(f"pair {name!r} is listed twice (also as {seen[sides]!r}): keep one")
+            seen[sides] = name
+        for pair in self.capsule_pairs:
+            if pair.body_a == pair.body_b:
+                raise HybridCollisionError(f"capsule pair {pair.name!r} pairs a body with itself")
+        for pair in self.learned_pairs:
+            indices, signs = np.asarray(pair.indices), np.asarray(pair.signs)
+            if indices.ndim != 1 or len(set(indices.tolist())) != len(indices) or len(indices) != len(pair.joints):
+                raise HybridCollisionError(f"learned pair {pair.name!r}: its joints {list(pair.joints)} must be "
+                                           "distinct, one index each")
+            if np.any(indices < 0) or np.any(indices >= self.nq):
+                raise HybridCollisionError(f"learned pair {pair.name!r}: joint indices {indices.tolist()} outside "
+                                           f"[0, {self.nq})")
+            if signs.shape != indices.shape or not np.all(np.isin(signs, (-1.0, 1.0))):
+                raise HybridCollisionError(f"learned pair {pair.name!r}: signs {signs.tolist()} must be ±1, one "
+                                           f"per joint ({len(indices)})")
+            k = getattr(pair.approximator, "n_dims", len(indices))
+            if k != len(indices):
+                raise HybridCollisionError(f"learned pair {pair.name!r}: its approximator takes {k} joints, the "
+                                           f"pair has {len(indices)}")
+        for k, value in vars(self.gains).items():
+            arr = np.asarray(value)
+            if arr.shape != (len(names),) or arr.dtype.kind not in "iuf" or not np.all(np.isfinite(arr)):
+                raise HybridCollisionError(f"gains.{k} must hold one finite number per pair ({len(names)})")
+            if np.any(arr < 0):
+                bad = names[int(np.argmax(arr < 0))]
+                raise HybridCollisionError(f"gains.{k} of pair {bad!r} is negative ({float(arr.min())!r}): a "
+                                           "negative d0 disables the pair, a negative ke or kv attracts the bodies")
+        from hybrid_collision.controller import torque_limits
+
+        torque_limits(self.torque_limit, self.nq)
 
     # -- evaluation --------------------------------------------------------------------------
     @property
@@ -316,7 +354,7 @@ def load_model(name_or_path, *, backend: str | None = None, cache_dir=None) -> H
     meta, arrays = _read(path)
     where = f"model file {str(path)!r}"
     try:
-        source = RobotSource(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in meta["robot"].items()})
+        source = _robot_source(meta["robot"], where)
         robot = source.load()
         if robot.joint_names != meta["joint_names"]:
             raise ModelFileError(f"{where} was built for joints {meta['joint_names']}, the robot has "
@@ -343,7 +381,36 @@ def load_model(name_or_path, *, backend: str | None = None, cache_dir=None) -> H
             gains=PairGains(arrays["gains_d0"], arrays["gains_ke"], arrays["gains_kv"]),
             torque_limit=meta["torque_limit"], info=meta.get("info", {}), backend=backend, cache_dir=cache_dir,
         )
-    except ModelFileError:
-        raise
+    except (ModelFileError, HybridCollisionError) as exc:
+        if isinstance(exc, ModelFileError):
+            raise
+        raise ModelFileError(f"{where} is inconsistent: {exc}; rebuild it") from None
     except (KeyError, TypeError, IndexError, ValueError) as exc:
         raise ModelFileError(f"{where} is inconsistent ({type(exc).__name__}: {exc}); rebuild it") from None
+
+
+#: What a model file's robot entry may name, as a config's [robot] table does.
+_ROBOT_FILE_SUFFIXES = {"urdf": (".urdf", ".xml"), "srdf": (".srdf", ".xml")}
+
+
+def _robot_source(entry, where: str) -> RobotSource:
+    """The model file's robot entry, checked like a config's ``[robot]``: an example-robot-data name,
+    or a URDF (+ SRDF) that is a regular file with the usual suffix, and package folders."""
+    if not isinstance(entry, dict) or not set(entry) <= {"example_robot_data", "urdf", "srdf", "package_dirs"}:
+        raise ModelFileError(f"{where}: its robot entry {entry!r} is not a robot source; rebuild the model")
+    erd, urdf = entry.get("example_robot_data"), entry.get("urdf")
+    if (erd is None) == (urdf is None):
+        raise ModelFileError(f"{where}: its robot entry needs exactly one of example_robot_data or urdf")
+    for key, suffixes in _ROBOT_FILE_SUFFIXES.items():
+        value = entry.get(key)
+        if value is None:
+            continue
+        if not isinstance(value, str) or not value.lower().endswith(suffixes) or not Path(value).is_file():
+            raise ModelFileError(f"{where}: its robot {key} {value!r} is not a {' or '.join(suffixes)} file; "
+                                 "rebuild the model from its config on this machine")
+    dirs = entry.get("package_dirs") or []
+    if not isinstance(dirs, list) or not all(isinstance(d, str) and Path(d).is_dir() for d in dirs):
+        raise ModelFileError(f"{where}: its robot package_dirs {dirs!r} are not folders here; rebuild the model")
+    if erd is not None and not isinstance(erd, str):
+        raise ModelFileError(f"{where}: its robot name {erd!r} is not a string")
+    return RobotSource(example_robot_data=erd, urdf=urdf, srdf=entry.get("srdf"), package_dirs=tuple(dirs))
