@@ -193,3 +193,29 @@ def test_bad_calibration_key_in_a_config_is_an_error_at_load(tmp_path):
     path.write_text(bad)
     with pytest.raises(ConfigError, match="serch"):
         hc.load_config(path)
+
+
+def _shoulder(leg: str, **extra) -> dict:
+    return {"bodies_a": ["base_link"], "bodies_b": [f"{leg}_UPPER_LEG"], "joints": [f"{leg}_HAA", f"{leg}_HFE"],
+            **extra}
+
+
+@pytest.mark.parametrize(
+    "pairs, match",
+    [
+        ([_shoulder("FL", mirror_of="base_link:FL_UPPER_LEG", mirror_signs=[1, 1])],
+         "'base_link:FL_UPPER_LEG': mirror_of names the pair itself"),
+        ([_shoulder("FL"), _shoulder("FR", mirror_of="base_link:FL_UPPER_LEGG", mirror_signs=[-1, 1])],
+         "mirror_of 'base_link:FL_UPPER_LEGG' is not a pair of this config"),
+        ([_shoulder("FL"), _shoulder("FR", mirror_of="base_link:FL_UPPER_LEG", mirror_signs=[-1, 1]),
+          _shoulder("HR", mirror_of="base_link:FR_UPPER_LEG", mirror_signs=[1, -1])],
+         "'base_link:HR_UPPER_LEG': mirror_of 'base_link:FR_UPPER_LEG' is itself a mirror"),
+        ([_shoulder("FL", joints=["FL_HAA", "FL_HFE", "FL_KFE"]),
+          _shoulder("FR", mirror_of="base_link:FL_UPPER_LEG", mirror_signs=[-1, 1])],
+         "mirror_of 'base_link:FL_UPPER_LEG' has 3 joints, this pair 2"),
+    ],
+    ids=["itself", "unknown", "chain", "joint-count"],
+)
+def test_bad_mirror_of(pairs, match):
+    with pytest.raises(ConfigError, match=match):
+        parse_config({**MINIMAL, "joint_space_pairs": pairs})

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
-from hybrid_collision.errors import HybridCollisionError
+from hybrid_collision.errors import HybridCollisionError, InputError
 
 
 def _print_json(obj) -> None:
@@ -33,6 +35,39 @@ def _table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
     lines = ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in cells]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
+
+
+def _output_file(path: str, flag: str) -> Path:
+    """``path`` as a file a command may write (checked before any work), else an :class:`InputError`."""
+    if os.path.isdir(path):
+        raise InputError(f"{flag} {path!r} is a folder, not a file; give a file path (e.g. a new name inside it)")
+    if os.path.exists(path) and not os.access(path, os.W_OK):
+        raise InputError(f"{flag} {path!r} exists and is not writable; give another path")
+    _writable_folder(Path(path).parent, path, flag)
+    return Path(path)
+
+
+def _output_dir(path: str, flag: str) -> Path:
+    """``path`` as a folder a command may create or write into (checked before any work), else an
+    :class:`InputError`."""
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise InputError(f"{flag} {path!r} is a file, not a folder; give a folder path (new or existing)")
+    _writable_folder(Path(path), path, flag)
+    return Path(path)
+
+
+def _writable_folder(folder: Path, path: str, flag: str) -> None:
+    """``path`` must be given, and the nearest existing one of ``folder`` and its parents must be a
+    writable folder."""
+    if not path:
+        raise InputError(f"{flag} needs a path, got an empty one")
+    existing = next((p for p in (folder, *folder.parents) if os.path.exists(p)), None)
+    if existing is None:
+        return
+    if not os.path.isdir(existing):
+        raise InputError(f"{flag} {path!r} lies under {str(existing)!r}, a file, not a folder; give another path")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise InputError(f"{flag} {path!r}: folder {str(existing)!r} is not writable; give another path")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -84,8 +119,6 @@ def cmd_fit_capsules(args) -> int:
 
 
 def _read_q(args, nq_options) -> np.ndarray:
-    from hybrid_collision.errors import InputError
-
     if (args.q is None) == (args.q_file is None):
         raise InputError("give the configuration with --q V1 V2 ... or --q-file FILE (.npy or text, one q per row)")
     if args.q is not None:
@@ -129,6 +162,7 @@ def cmd_build(args) -> int:
     from hybrid_collision.build import build_model
     from hybrid_collision.config import load_config
 
+    _output_file(args.output, "-o")
     model = build_model(load_config(args.robot), seed=args.seed, jobs=args.jobs, progress=_progress(args))
     path = model.save(args.output)
     summary = {"path": str(path), "pair_names": model.pair_names, "info": model.info}
@@ -149,6 +183,9 @@ def cmd_sample(args) -> int:
     from hybrid_collision.config import load_config, validate_against_robot
     from hybrid_collision.learning import sample_pair
 
+    _output_file(args.output, "-o")
+    if args.plot:
+        _output_dir(args.plot, "--plot")
     config = load_config(args.robot)
     pair = config.joint_space_pair(args.pair)
     robot = config.robot.load()
@@ -159,8 +196,6 @@ def cmd_sample(args) -> int:
     path = dataset.save(args.output)
     figures = {}
     if args.plot:
-        from pathlib import Path
-
         from hybrid_collision.jointspace.figures import figure_cartesian_distance, figure_joint_space_distance
         from hybrid_collision.learning import pair_from_config
 
@@ -192,6 +227,8 @@ def cmd_simulate(args) -> int:
     from hybrid_collision.simulation.figures import plot_simulation
     from hybrid_collision.simulation.run import simulate
 
+    if args.plot:
+        _output_file(args.plot, "--plot")
     model = load_model(args.model, backend=args.backend)
     options = {} if args.torque_limit is None else {"torque_limit": args.torque_limit}
     result = simulate(model, args.motion, safety=not args.no_safety, duration=args.duration,
@@ -221,6 +258,7 @@ def cmd_codegen(args) -> int:
     from hybrid_collision.codegen import generate_c
     from hybrid_collision.model import load_model
 
+    _output_dir(args.output, "-o")
     model = load_model(args.model)
     result = generate_c(model, args.output, precision=args.precision, compile=args.compile)
     code = result.code if args.compile else result
@@ -241,6 +279,8 @@ def cmd_bench(args) -> int:
     from hybrid_collision.codegen import bench_model
     from hybrid_collision.model import json_safe, load_model
 
+    if args.out_dir:
+        _output_dir(args.out_dir, "--out-dir")
     result = json_safe(bench_model(load_model(args.model, backend=args.backend), out_dir=args.out_dir))
     if args.json:
         _print_json(result)
@@ -278,9 +318,13 @@ def cmd_bench(args) -> int:
 def cmd_demo(args) -> int:
     from hybrid_collision.demo import run_demo
 
-    summary = run_demo(args.robot, args.output, quick=args.quick, force=args.force, seed=args.seed,
-                       jobs=args.jobs, progress=None)
-    print(f"report: {args.output}/report.md  summary: {args.output}/summary.json  ({summary['seconds']:.0f} s)")
+    out = _output_dir(args.output, "-o")
+    summary = run_demo(args.robot, out, quick=args.quick, force=args.force, seed=args.seed,
+                       jobs=args.jobs, progress=_progress(args))
+    if args.json:
+        _print_json(summary)
+    else:
+        print(f"report: {out / 'report.md'}  summary: {out / 'summary.json'}  ({summary['seconds']:.0f} s)")
     return 0
 
 
@@ -341,6 +385,7 @@ def cmd_train(args) -> int:
     from hybrid_collision.model import json_safe
     from hybrid_collision.table1 import train_file
 
+    _output_file(args.output, "-o")
     result = json_safe(train_file(args.dataset, args.method, _train_options(args), seed=args.seed,
                                   out_path=args.output, calibration=_calibration_options(args),
                                   progress=_progress(args) is not False))
@@ -357,6 +402,7 @@ def cmd_table1(args) -> int:
     from hybrid_collision.model import json_safe
     from hybrid_collision.table1 import run_table1
 
+    _output_dir(args.output, "-o")
     result = json_safe(run_table1(quick=args.quick, out_dir=args.output, seed=args.seed, jobs=args.jobs,
                                   progress=_progress(args), pairs=args.pairs,
                                   search=False if args.no_search else None))
@@ -381,7 +427,7 @@ def _table1_pairs() -> tuple[str, ...]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hybrid-collision",
         description="Self-collision distances, Jacobians, safety torque and C code for robots "
         "(capsules for far pairs, learned joint-space distances for close pairs).",
@@ -516,18 +562,59 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="rebuild every cached step")
     p.add_argument("--seed", type=int, default=0, help="seed of every sampler and trainer (default 0)")
     p.add_argument("--jobs", type=int, default=2, help="processes for the collision oracle (default 2)")
+    p.add_argument("--json", action="store_true", help="print the summary (summary.json) as one JSON object")
     p.set_defaults(func=cmd_demo)
     return parser
 
 
+class UsageError(InputError):
+    """A command line argparse refuses (unknown flag, missing argument, bad choice)."""
+
+    def __init__(self, parser: argparse.ArgumentParser, message: str):
+        super().__init__(message)
+        self.parser = parser
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose usage errors reach :func:`main` as :class:`UsageError` (for ``--json``)."""
+
+    def error(self, message: str):
+        raise UsageError(self, message)
+
+
+def _fail(message: str, exc: BaseException, as_json: bool, code: int = 2) -> int:
+    """``message`` on stderr and, with ``--json``, ``{"error", "kind"}`` on stdout (DESIGN §6)."""
+    print(message, file=sys.stderr)
+    if as_json:
+        _print_json({"error": str(exc) or message, "kind": type(exc).__name__})
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run one command; exit code 0, 2 (bad input), 130 (interrupted) or 141 (stdout closed)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    as_json = "--json" in argv
     try:
-        return int(args.func(args) or 0)
-    except HybridCollisionError as exc:
-        print(f"hybrid-collision {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        try:
+            args = build_parser().parse_args(argv)
+        except UsageError as exc:
+            exc.parser.print_usage(sys.stderr)
+            return _fail(f"{exc.parser.prog}: error: {exc}", exc, as_json)
+        try:
+            code = int(args.func(args) or 0)
+            sys.stdout.flush()
+            return code
+        except HybridCollisionError as exc:
+            return _fail(f"hybrid-collision {args.command}: error: {exc}", exc, as_json)
+    except KeyboardInterrupt as exc:
+        return _fail("interrupted", exc, as_json, code=130)
+    except BrokenPipeError:
+        # the reader of stdout went away (`... | head`): stop quietly, without a second error at exit
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return 141
 
 
 if __name__ == "__main__":

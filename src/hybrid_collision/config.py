@@ -304,11 +304,30 @@ def _joint_space_pairs(items: list, defaults: Gains) -> tuple[JointSpacePairConf
                 mirror_signs=tuple(float(s) for s in signs),
             )
         )
-    names = [p.name for p in pairs]
-    for p in pairs:
-        if p.mirror_of is not None and p.mirror_of not in names:
-            raise ConfigError(f"joint-space pair {p.name!r}: mirror_of {p.mirror_of!r} is not a pair of this config")
+    _check_mirrors(pairs)
     return tuple(pairs)
+
+
+def _check_mirrors(pairs: list[JointSpacePairConfig]) -> None:
+    """Every ``mirror_of`` names another pair of the config, one trained itself (not a mirror), on
+    as many joints."""
+    by_name = {p.name: p for p in pairs}
+    for p in pairs:
+        if p.mirror_of is None:
+            continue
+        where = f"joint-space pair {p.name!r}: mirror_of"
+        source = by_name.get(p.mirror_of)
+        if p.mirror_of == p.name:
+            raise ConfigError(f"{where} names the pair itself; name the pair whose approximator it reuses, "
+                              "or drop mirror_of and mirror_signs to train it")
+        if source is None:
+            raise ConfigError(f"{where} {p.mirror_of!r} is not a pair of this config")
+        if source.mirror_of is not None:
+            raise ConfigError(f"{where} {p.mirror_of!r} is itself a mirror (of {source.mirror_of!r}); "
+                              f"name {source.mirror_of!r} directly, with the product of both mirror_signs")
+        if len(source.joints) != len(p.joints):
+            raise ConfigError(f"{where} {p.mirror_of!r} has {len(source.joints)} joints, this pair "
+                              f"{len(p.joints)}; a mirror needs as many")
 
 
 def parse_config(data: dict, *, base: Path | None = None, path: str | None = None) -> CollisionConfig:

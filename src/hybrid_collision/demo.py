@@ -19,6 +19,7 @@ import numpy as np
 
 from hybrid_collision.cache import cache_key, code_version
 from hybrid_collision.config import CollisionConfig, load_config
+from hybrid_collision.validation import int_at_least
 
 #: Dataset sizes of the quick demo (per joint-space pair): about a fifth of the built-in ones.
 QUICK_SIZES = {"n_random": 6000, "n_surface": 1500, "grid": 100}
@@ -124,13 +125,14 @@ def run_demo(robot: str | Path = "solo12", out_dir: str | Path = "out/demo", *, 
     from hybrid_collision.simulation.experiments import paper_experiments
 
     total = time.perf_counter()
+    seed = int_at_least(seed, "seed", 0)
+    config = load_config(robot)
+    if quick:
+        config = quick_config(config)
     out = Path(out_dir)
     cache = out / "cache"
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    config = load_config(robot)
-    if quick:
-        config = quick_config(config)
     summary: dict = {"robot": config.name, "quick": quick, "seed": seed, "code_version": code_version()}
 
     with _Step("capsules") as step:

@@ -19,10 +19,13 @@ from hybrid_collision.approximators.pipeline import (
 )
 from hybrid_collision.config import JointSpacePairConfig
 from hybrid_collision.errors import ConfigError, InputError
+from hybrid_collision.jointspace import grid as _grid
 from hybrid_collision.jointspace.dataset import JointSpaceDataset, sample_dataset
 from hybrid_collision.jointspace.oracle import CollisionOracle
 from hybrid_collision.jointspace.pair import JointSpacePair
+from hybrid_collision.jointspace.sampling import check_sample_size
 from hybrid_collision.model import json_safe
+from hybrid_collision.validation import int_at_least
 
 __all__ = ["dataset_oracle", "pair_from_config", "pair_oracle", "recalibrate_mirrored", "resolve_options",
            "sample_pair", "train_file", "train_pair"]
@@ -42,15 +45,22 @@ def pair_from_config(robot, cfg: JointSpacePairConfig) -> JointSpacePair:
 def sample_pair(robot, cfg: JointSpacePairConfig, *, seed: int = 0, jobs: int = 1, grid: bool = True,
                 progress: bool | None = None, n_random: int | None = None, n_surface: int | None = None,
                 grid_resolution: int | None = None) -> JointSpaceDataset:
-    """Sample the dataset of a config's joint-space pair (sizes from the config unless given)."""
+    """Sample the dataset of a config's joint-space pair (sizes from the config unless given);
+    sizes that cannot fit in memory are refused before any sampling."""
+    n_random = int_at_least(cfg.n_random if n_random is None else n_random, "n_random", 2)
+    n_surface = int_at_least(cfg.n_surface if n_surface is None else n_surface, "n_surface", 1)
+    check_sample_size(n_random, n_surface, len(cfg.joints))
+    resolution = (cfg.grid if grid_resolution is None else grid_resolution) if grid else None
+    if resolution is not None:
+        _grid.grid_resolution(resolution, len(cfg.joints))
     return sample_dataset(
         pair_from_config(robot, cfg),
-        n_random=cfg.n_random if n_random is None else n_random,
-        n_surface=cfg.n_surface if n_surface is None else n_surface,
+        n_random=n_random,
+        n_surface=n_surface,
         seed=seed,
         tolerance=cfg.tolerance,
         jobs=jobs,
-        grid=(cfg.grid if grid_resolution is None else grid_resolution) if grid else None,
+        grid=resolution,
         progress=progress,
     )
 
@@ -73,6 +83,7 @@ def train_pair(dataset: JointSpaceDataset, method: str = "mlp", options: dict | 
     score it on the dataset's held-out grid. ``calibration``: settings of the offset
     (:class:`~hybrid_collision.approximators.calibration.CalibrationSettings` keys; they may also
     come as ``options["calibration"]``, the config's ``approximator.calibration`` table)."""
+    seed = int_at_least(seed, "seed", 0)
     return fit_dataset(dataset, method, options, oracle=oracle, seed=seed, progress=progress, timing=timing,
                        calibration=calibration)
 
@@ -86,6 +97,7 @@ def recalibrate_mirrored(source_approximator, dataset: JointSpaceDataset, signs,
     ``calibration``: settings of the offset, as for :func:`train_pair`."""
     from hybrid_collision.approximators import approximator_from_state
 
+    seed = int_at_least(seed, "seed", 0)
     meta, arrays = source_approximator.to_state()
     approx = approximator_from_state(meta, arrays, "mirrored approximator")
     cal, settings = calibrate_on_dataset(approx, dataset, oracle=oracle, seed=seed, calibration=calibration,
@@ -159,6 +171,7 @@ def train_file(
 
     if out_path is None:
         raise InputError("out_path is required: where to write the trained approximator (.npz)")
+    seed = int_at_least(seed, "seed", 0)
     path = Path(dataset_path)
     dataset = load_dataset(path)
     if dataset.grid is None and method == "fourier":

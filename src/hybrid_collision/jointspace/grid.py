@@ -7,7 +7,10 @@ value[i0, i1, (i2)] belongs to (axes[0][i0], axes[1][i1], ...).
 
 from __future__ import annotations
 
+import math
+import os
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy import ndimage
@@ -35,16 +38,56 @@ class JointSpaceGrid:
         return grid_points(self.axes)
 
 
-def _resolution(resolution, k: int) -> tuple[int, ...]:
+def physical_memory() -> int | None:
+    """This machine's physical memory in bytes (None where the system does not tell)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes as a short text: ``'512 bytes'``, ``'1.5 GB'`` (powers of 1000)."""
+    for unit in ("bytes", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.3g} {unit}"
+        n /= 1000
+    raise AssertionError("unreachable")
+
+
+def check_memory(nbytes: float, what: str, fix: Callable[[int], str]) -> None:
+    """Refuse (:class:`InputError`) what needs an estimated ``nbytes`` when this machine has less
+    physical memory; ``fix(memory)`` says how to lower it."""
+    memory = physical_memory()
+    if memory is not None and nbytes > memory:
+        raise InputError(f"{what} needs about {format_bytes(nbytes)} of memory, more than this machine's "
+                         f"{format_bytes(memory)}; {fix(memory)}")
+
+
+def grid_bytes_per_node(k: int) -> int:
+    """Estimated peak bytes per node of labelling a k-D grid: its coordinates twice (mesh, stacked),
+    the witness, offset and Jacobian of its distance (k floats each), four scalars and its flag."""
+    return 8 * (5 * k + 4) + 1
+
+
+def grid_resolution(resolution, k: int) -> tuple[int, ...]:
+    """``resolution`` (an int or one per joint, each ≥ 2) as k ints, refused up front when labelling
+    that grid cannot fit in this machine's memory (:func:`grid_bytes_per_node`)."""
     res = (resolution,) * k if np.isscalar(resolution) else tuple(resolution)
     if len(res) != k or any(int(r) != r or r < 2 for r in res):
         raise InputError(f"grid resolution must be an integer ≥ 2 or {k} of them, got {resolution!r}")
-    return tuple(int(r) for r in res)
+    res = tuple(int(r) for r in res)
+    nodes = math.prod(res)
+    per_node = grid_bytes_per_node(k)
+    check_memory(nodes * per_node, f"a {' × '.join(map(str, res))} grid ({nodes:.3g} nodes)",
+                 lambda memory: "lower the grid resolution (the config's grid, or `sample --grid`) to at most "
+                                f"about {int((memory / per_node) ** (1 / k)):,} per joint here")
+    return res
 
 
 def grid_axes(box: JointBox, resolution) -> list[np.ndarray]:
     """Node coordinates along each side (see module doc)."""
-    res = _resolution(resolution, box.k)
+    res = grid_resolution(resolution, box.k)
     axes = []
     for j, n in enumerate(res):
         if box.periodic[j]:

@@ -45,6 +45,7 @@ from scipy.spatial import cKDTree
 
 from hybrid_collision.errors import InputError
 from hybrid_collision.jointspace.box import JointBox
+from hybrid_collision.jointspace.grid import check_memory
 from hybrid_collision.jointspace.oracle import CollisionOracle
 from hybrid_collision.jointspace.signed_distance import make_tree
 from hybrid_collision.validation import positive_int
@@ -61,6 +62,21 @@ MIN_SPACING_FRACTION = 0.1
 SPREAD_MIN_KEEP = 0.5
 #: ``min_spacing`` is at least this many bisection tolerances.
 MIN_SPACING_TOLERANCES = 1.0
+
+
+def sample_bytes_per_configuration(k: int) -> int:
+    """Estimated peak bytes per configuration of sampling a k-D dataset: its coordinates (drawn,
+    gathered, stored), the witness, offset and Jacobian of its distance (k floats each), five scalars."""
+    return 8 * (7 * k + 5)
+
+
+def check_sample_size(n_random: int, n_surface: int, k: int) -> None:
+    """Refuse (:class:`InputError`) up front a dataset of ``n_random`` + ``n_surface`` configurations
+    of ``k`` joints that cannot fit in this machine's memory (:func:`sample_bytes_per_configuration`)."""
+    per = sample_bytes_per_configuration(k)
+    check_memory((n_random + n_surface) * per, f"a dataset of {n_random:,} random + {n_surface:,} surface points",
+                 lambda memory: "lower n_random and n_surface (the config's, or `sample --random`/`--surface`) "
+                                f"to at most about {memory // per:,} together here")
 
 
 @dataclass

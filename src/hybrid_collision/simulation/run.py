@@ -21,10 +21,12 @@ import numpy as np
 
 from hybrid_collision.controller import SafetyController
 from hybrid_collision.errors import InputError
+from hybrid_collision.jointspace.grid import check_memory
 from hybrid_collision.simulation.ground_truth import GroundTruthSummary, MeshGroundTruth
 from hybrid_collision.simulation.ik import FootIK, leg_joints
 from hybrid_collision.simulation.motions import Motion, Reference, get_motion, make_reference
 from hybrid_collision.simulation.stand import SOLO_TORQUE_LIMIT, Stand, StandState
+from hybrid_collision.validation import is_finite_real
 
 #: Paper §V-B: PD tracking gains (N·m/rad, N·m·s/rad).
 KP, KD = 5.0, 0.1
@@ -119,6 +121,25 @@ def rmse(error: np.ndarray, mask: np.ndarray) -> float:
     return float(np.sqrt(np.mean(error[mask] ** 2)))
 
 
+def bytes_per_step(n_joints: int, n_feet: int, n_pairs: int) -> int:
+    """Estimated bytes per step of a run's reference and logged time series: about 9 floats per
+    joint (reference q, v; logged q, v, torques; errors), 14 per foot and 3 per pair."""
+    return 8 * (9 * n_joints + 14 * n_feet + 3 * n_pairs + 2)
+
+
+def check_duration(motion: Motion, duration: float | None, dt: float, n_joints: int, n_pairs: int) -> None:
+    """Refuse (:class:`InputError`) up front a run whose time series cannot fit in this machine's
+    memory (:func:`bytes_per_step`), with the longest duration that would. A duration that is not a
+    positive number is left to :func:`make_reference` to name."""
+    seconds = motion.duration if duration is None else duration
+    if not (is_finite_real(seconds) and seconds > 0):
+        return
+    steps = round(seconds / dt) + 1
+    per_step = bytes_per_step(n_joints, len(motion.feet), n_pairs)
+    check_memory(steps * per_step, f"simulating {seconds:g} s ({steps:.3g} steps of {dt:g} s)",
+                 lambda memory: f"give a shorter duration (at most about {memory // per_step * dt:,.0f} s here)")
+
+
 def simulate(
     model,
     motion: str | Motion,
@@ -157,9 +178,12 @@ def simulate(
     (``duration / dt + 1``, the initial one included); each is checked against the meshes.
     """
     started = time.perf_counter()
+    if not (is_finite_real(dt) and dt > 0):
+        raise InputError(f"dt must be a positive number of seconds, got {dt!r}")
     motion = get_motion(motion)
     robot = model.robot if robot is None else robot
     if reference is None:
+        check_duration(motion, duration, dt, robot.model.nq, len(model.pair_names))
         reference = make_reference(robot.model, motion, dt=dt, duration=duration)
     elif reference.motion.name != motion.name or not np.isclose(reference.t[1] - reference.t[0], dt):
         raise InputError("the given reference was made for another motion or time step; "
