@@ -93,7 +93,7 @@ def test_damaged_files(ds, tmp_path):
         a["meta"] = np.array(json.dumps(meta))
 
     _rewrite(good, tmp_path / "v.npz", version)
-    with pytest.raises(ModelFileError, match="format version 2"):
+    with pytest.raises(ModelFileError, match=f"format version {FORMAT_VERSION + 1}"):
         load_dataset(tmp_path / "v.npz")
     _rewrite(good, tmp_path / "nometa.npz", lambda a: a.pop("meta"))
     with pytest.raises(ModelFileError, match="'meta'"):

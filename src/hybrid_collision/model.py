@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from importlib import resources
@@ -19,6 +17,7 @@ from hybrid_collision.capsules.capsule import Capsule
 from hybrid_collision.capsules.model import CapsuleModel, CapsulePair
 from hybrid_collision.config import RobotSource
 from hybrid_collision.errors import HybridCollisionError, ModelFileError
+from hybrid_collision.files import atomic_output
 from hybrid_collision.result import CollisionResult
 
 MODEL_FORMAT = "hybrid-collision/model"
@@ -260,18 +259,8 @@ class HybridCollisionModel:
         meta["sha256"] = _digest(meta, arrays)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
-        os.close(fd)
-        try:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, meta=np.array(json.dumps(meta, allow_nan=False)), **arrays)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        with atomic_output(path) as tmp, open(tmp, "wb") as fh:
+            np.savez(fh, meta=np.array(json.dumps(meta, allow_nan=False)), **arrays)
         return path
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hybrid_collision.files import atomic_write_text
+
 
 def _f(value, fmt: str = ".3g", missing: str = "–") -> str:
     return missing if value is None else format(value, fmt)
@@ -79,5 +81,5 @@ def write_report(summary: dict, path) -> Path:
           _f(b.get("c_us"), ".3f") + " µs", _f(b.get("c_batch_us"), ".3f") + " µs",
           _f(b.get("c_torque_us"), ".3f") + " µs", _f(b.get("coal_mesh_us"), ".0f") + " µs"]],
     )
-    path.write_text("\n".join(lines))
+    atomic_write_text(path, "\n".join(lines))
     return path

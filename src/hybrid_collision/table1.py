@@ -32,6 +32,7 @@ from typing import Callable
 import numpy as np
 
 from hybrid_collision.errors import ConfigError, HybridCollisionError
+from hybrid_collision.files import atomic_write_text
 from hybrid_collision.learning import dataset_oracle, resolve_options, train_file  # noqa: F401  (re-exported)
 from hybrid_collision.validation import positive_int
 
@@ -508,8 +509,8 @@ def run_table1(
     result["seconds"] = time.perf_counter() - start
     md_path, json_path = out / "table1.md", out / "table1.json"
     result["markdown"], result["json"] = str(md_path), str(json_path)
-    md_path.write_text(table1_markdown(result), encoding="utf-8")
-    json_path.write_text(json.dumps(_finite(result), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    atomic_write_text(md_path, table1_markdown(result))
+    atomic_write_text(json_path, json.dumps(_finite(result), indent=2, allow_nan=False) + "\n")
     _say(progress, f"table1: done in {result['seconds']:.1f} s → {md_path}")
     return _finite(result)
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from hybrid_collision.errors import InputError
+from hybrid_collision.files import save_figure
 from hybrid_collision.jointspace.figures import _extent, _pyplot  # one Agg setup, one image extent
 
 _MAX_SCATTER = 20_000
@@ -113,7 +114,6 @@ def figure_panels(approx, grid, path, title: str = "", *, slice_value: float = 0
     sc.legend(loc="upper left", markerscale=4, fontsize=8)
 
     fig.suptitle((title or f"{approx.method} {approx.architecture}") + where)
-    path = Path(path)
-    fig.savefig(path, dpi=110)
+    path = save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -50,6 +50,15 @@ def is_finite_real(value) -> bool:
             and bool(np.isfinite(value)))
 
 
+def bool_list(value, name: str) -> tuple[bool, ...]:
+    """``value`` as a tuple of bools if it is a list (tuple, array) of true/false values, one per
+    joint; text, a single bool, numbers or ``None`` entries are refused by name rather than converted."""
+    entries = value.tolist() if isinstance(value, np.ndarray) and value.ndim == 1 else value
+    if not isinstance(entries, (list, tuple)) or not all(isinstance(v, (bool, np.bool_)) for v in entries):
+        raise InputError(f"{name} must be a list of true/false, one per joint, got {value!r}")
+    return tuple(bool(v) for v in entries)
+
+
 def int_at_least(value, name: str, minimum: int) -> int:
     """``value`` as an int if it is a whole number ≥ ``minimum`` (not a bool, a float or text); else an
     :class:`InputError` naming it."""

@@ -48,10 +48,10 @@ class Approximator(ABC):
             REGISTRY[cls.method] = cls
 
     def __init__(self, *, periodic=None, box=None):
+        if periodic is not None or box is not None:
+            check_box_periodic(periodic, box)  # fail early on a bad box or periodic
         self.periodic = None if periodic is None else tuple(bool(p) for p in periodic)
         self.box = None if box is None else np.array(box, dtype=np.float64).tolist()
-        if periodic is not None or box is not None:
-            check_box_periodic(periodic, box)  # fail early on a bad box
         self.offset = 0.0
         self.features_: FeatureMap | None = None
 

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
 
 import casadi
 import numpy as np
 
 from hybrid_collision.errors import InputError
+from hybrid_collision.validation import bool_list
 
 #: Tolerance on "the box of a periodic dimension spans exactly 2π".
 PERIOD_TOL = 1e-9
@@ -46,9 +46,7 @@ def check_box_periodic(periodic, box, n_dims: int | None = None) -> tuple[tuple[
         box_arr = None
         k = None
     if periodic is not None:
-        if isinstance(periodic, (bool, np.bool_, str)) or not isinstance(periodic, Sequence | np.ndarray):
-            raise InputError(f"periodic must be a sequence of bools (one per joint), got {periodic!r}")
-        per = tuple(bool(p) for p in periodic)
+        per = bool_list(periodic, "periodic")
         if k is not None and len(per) != k:
             raise InputError(f"periodic has {len(per)} entries but box has {k} rows; give one per joint")
         k = len(per)

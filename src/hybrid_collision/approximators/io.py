@@ -7,10 +7,7 @@ mixed-up file is refused with :class:`~hybrid_collision.errors.ModelFileError`.
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -20,6 +17,7 @@ import numpy as np
 from hybrid_collision.approximators.base import REGISTRY, Approximator
 from hybrid_collision.approximators.features import FeatureMap, check_box_periodic
 from hybrid_collision.errors import ConfigError, InputError, ModelFileError
+from hybrid_collision.files import atomic_output, state_digest
 from hybrid_collision.validation import is_finite_real
 
 FORMAT = "hybrid-collision/approximator"
@@ -29,18 +27,6 @@ FORMAT_VERSION = 1
 def _ensure_registered() -> None:
     # the subclasses register themselves on import
     from hybrid_collision.approximators import fourier, mlp, svr  # noqa: F401
-
-
-def state_digest(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> str:
-    """SHA-256 of the canonical JSON of ``meta`` (without ``sha256``) and every array."""
-    h = hashlib.sha256()
-    body = {k: v for k, v in meta.items() if k != "sha256"}
-    h.update(json.dumps(body, sort_keys=True, allow_nan=False).encode())
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(arrays[name])
-        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
 
 
 def approximator_from_state(meta: dict[str, Any], arrays: dict[str, np.ndarray], where: str = "file") -> Approximator:
@@ -79,14 +65,8 @@ def save_approximator(approx: Approximator, path) -> Path:
     payload = dict(arrays)
     payload["meta"] = np.array(json.dumps(meta, sort_keys=True, allow_nan=False))
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **payload)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **payload)
     return path
 
 

@@ -22,6 +22,7 @@ from hybrid_collision.approximators.io import _ensure_registered, make_approxima
 from hybrid_collision.approximators.metrics import Metrics, evaluate_metrics
 from hybrid_collision.errors import ConfigError, InputError
 from hybrid_collision.jointspace.grid import grid_points
+from hybrid_collision.validation import bool_list
 
 
 @dataclass
@@ -55,7 +56,7 @@ def _box_periodic(dataset) -> tuple[list, list]:
     if box is None or periodic is None:
         k = np.asarray(dataset.q).shape[1]
         return [[-np.pi, np.pi]] * k, [True] * k
-    return [list(map(float, b)) for b in box], [bool(p) for p in periodic]
+    return [list(map(float, b)) for b in box], list(bool_list(periodic, "the dataset's periodic"))
 
 
 def split_calibration(options: dict | None, calibration=None) -> tuple[dict, CalibrationSettings]:

@@ -6,7 +6,8 @@ tolerance of) its faces (:func:`~hybrid_collision.jointspace.sampling.sample_fac
 the ``n_surface`` surface points (d = 0 there, eq. 4; their ``jacobian`` is the surface normal
 towards free space, their ``in_collision`` the oracle's label of the point itself), the face
 brackets' first. Labels: ``d`` = dS (eq. 6, rad), ``jacobian`` = JS (eq. 7), ``witness`` = qw.
-File layout: DESIGN §6.
+File layout: DESIGN §6; ``meta["sha256"]`` is a SHA-256 over meta and arrays, checked on load
+with the labels' consistency.
 """
 
 from __future__ import annotations
@@ -22,16 +23,19 @@ from pathlib import Path
 import numpy as np
 
 from hybrid_collision.errors import InputError, ModelFileError
+from hybrid_collision.files import atomic_output, state_digest
 from hybrid_collision.jointspace.box import JointBox
 from hybrid_collision.jointspace.grid import JointSpaceGrid, grid_axes, grid_points, surface_coverage
 from hybrid_collision.jointspace.oracle import CHUNK_SIZE, CollisionOracle
 from hybrid_collision.jointspace.pair import JointSpacePair
 from hybrid_collision.jointspace.sampling import face_budget, sample_faces, sample_surface
 from hybrid_collision.jointspace.signed_distance import SurfaceDistance, surface_normals
-from hybrid_collision.validation import int_at_least, is_finite_real
+from hybrid_collision.validation import as_finite_array, bool_list, int_at_least, is_finite_real
 
 FORMAT = "hybrid-collision/jointspace-dataset"
-FORMAT_VERSION = 1
+#: 2: meta holds a SHA-256 over meta and arrays (version 1 files, without it, are still read).
+FORMAT_VERSION = 2
+_VERSION_WITHOUT_CHECKSUM = 1
 
 _ROW_ARRAYS = ("q", "d", "jacobian", "in_collision", "witness")
 _SURFACE_ARRAYS = ("surface", "surface_inside", "surface_outside", "surface_normal")
@@ -218,8 +222,108 @@ def _write_npz(path: Path, arrays: dict) -> None:
             zf.writestr(info, buf.getvalue())
 
 
+def _layout_problem(meta: dict, arrays: dict) -> str | None:
+    """What is missing or mis-shaped in a dataset's ``meta`` and arrays, or None."""
+    for key in ("joints", "box", "periodic", "n_random"):
+        if key not in meta:
+            return f"'meta' lacks {key!r}"
+    joints = meta["joints"]
+    if not isinstance(joints, list) or not joints or not all(isinstance(j, str) for j in joints):
+        return f"meta joints {joints!r} is not a list of joint names"
+    k = len(joints)
+    try:
+        periodic = bool_list(meta["periodic"], "meta periodic")
+        box = as_finite_array(meta["box"], "meta box", 2)
+    except InputError as exc:
+        return str(exc)
+    if len(periodic) != k or box.shape != (k, 2) or not np.all(box[:, 0] < box[:, 1]):
+        return (f"meta box {meta['box']!r} and periodic {meta['periodic']!r} do not give [low < high] "
+                f"and a flag for each of the {k} joints")
+    missing = [n for n in _ROW_ARRAYS + _SURFACE_ARRAYS if n not in arrays]
+    if missing:
+        return f"missing arrays {missing}"
+    for name in ("q", "surface"):
+        if arrays[name].ndim != 2:
+            return f"array {name!r} has shape {arrays[name].shape}, expected (rows, {k})"
+    n, m = arrays["q"].shape[0], arrays["surface"].shape[0]
+    expect = {
+        "q": (n, k), "d": (n,), "jacobian": (n, k), "in_collision": (n,), "witness": (n, k),
+        "surface": (m, k), "surface_inside": (m, k), "surface_outside": (m, k), "surface_normal": (m, k),
+    }
+    for name, shape in expect.items():
+        arr = arrays[name]
+        if arr.shape != shape:
+            return f"array {name!r} has shape {arr.shape}, expected {shape}"
+        want = np.bool_ if name == "in_collision" else np.float64
+        if arr.dtype != want:
+            return f"array {name!r} has dtype {arr.dtype}, expected {np.dtype(want)}"
+        if want is np.float64 and not np.all(np.isfinite(arr)):
+            return f"array {name!r} holds NaN or inf"
+    n_random = meta["n_random"]
+    if isinstance(n_random, bool) or not isinstance(n_random, int) or not 0 <= n_random <= n or n - n_random != m:
+        return f"meta n_random={n_random!r} does not match {n} rows and {m} surface points"
+    return _grid_problem(meta, arrays, k) if "grid_shape" in meta else None
+
+
+def _grid_problem(meta: dict, arrays: dict, k: int) -> str | None:
+    """What is missing or mis-shaped in a dataset's grid entries, or None."""
+    shape = tuple(meta["grid_shape"]) if isinstance(meta["grid_shape"], list) else ()
+    axis_names = [f"grid_axis{i}" for i in range(k)]
+    if len(shape) != k or any(name not in arrays for name in ["grid_in_collision", "grid_d"] + axis_names):
+        return "grid entries incomplete"
+    axes = [arrays[name] for name in axis_names]
+    if (any(a.ndim != 1 for a in axes) or tuple(len(a) for a in axes) != shape
+            or arrays["grid_in_collision"].shape != shape or arrays["grid_d"].shape != shape):
+        return "grid arrays do not match meta grid_shape"
+    if arrays["grid_in_collision"].dtype != np.bool_:
+        return "grid_in_collision is not bool"
+    for name in ["grid_d"] + axis_names:
+        if arrays[name].dtype != np.float64 or not np.all(np.isfinite(arrays[name])):
+            return f"array {name!r} is not finite float64"
+    return None
+
+
+def _sign_problem(what: str, in_collision: np.ndarray, d: np.ndarray) -> str | None:
+    wrong = np.flatnonzero((in_collision & (d > 0)) | (~in_collision & (d < 0)))
+    if not wrong.size:
+        return None
+    i = int(wrong[0])
+    return (f"in_collision disagrees with the sign of d on {wrong.size} of the {d.size} {what} "
+            f"(first at {i}: in_collision={bool(in_collision.flat[i])}, d={float(d.flat[i]):.4g}); "
+            "a colliding configuration has d ≤ 0, a free one d ≥ 0")
+
+
+def _label_problem(meta: dict, arrays: dict) -> str | None:
+    """What contradicts how :func:`sample_dataset` labels rows (module doc), or None: on the
+    labelled rows ``d`` = ∓‖q − witness‖ with − exactly where ``in_collision``; the surface rows
+    repeat ``surface`` (q, witness) and ``surface_normal`` (jacobian) with d = 0; the grid's d has
+    the sign of its labels."""
+    r = meta["n_random"]
+    d, flags = arrays["d"][:r], arrays["in_collision"][:r]
+    problem = _sign_problem("labelled rows", flags, d)
+    if problem:
+        return problem
+    box = JointBox.from_description(meta["box"], meta["periodic"])
+    gap = np.linalg.norm(box.difference(arrays["q"][:r], arrays["witness"][:r]), axis=1)
+    off = np.flatnonzero(np.abs(np.abs(d) - gap) > 1e-9 * (1.0 + gap))
+    if off.size:
+        i = int(off[0])
+        return (f"|d| is not the distance from q to its witness on {off.size} of the {r} labelled rows "
+                f"(first at row {i}: |d| = {abs(d[i]):.6g}, |q - witness| = {gap[i]:.6g})")
+    for name, source in (("q", "surface"), ("witness", "surface"), ("jacobian", "surface_normal")):
+        if not np.array_equal(arrays[name][r:], arrays[source]):
+            return f"rows {r}.. of {name!r} (the surface points') differ from {source!r}"
+    if np.any(arrays["d"][r:] != 0.0):
+        return f"d is not 0 on rows {r}.. (the surface points')"
+    if "grid_d" in arrays:
+        return _sign_problem("grid points", arrays["grid_in_collision"], arrays["grid_d"])
+    return None
+
+
 def save_dataset(dataset: JointSpaceDataset, path, run_info: bool = False) -> Path:
-    """Write ``dataset`` to ``path`` (.npz, no pickle; the name is kept as given).
+    """Write ``dataset`` to ``path`` (.npz, no pickle; the name is kept as given; written atomically)
+    with a SHA-256 over meta and arrays; refuses (:class:`InputError`) a dataset that
+    :func:`load_dataset` would refuse.
 
     The bytes depend only on the data: the same seed gives the same file for any ``jobs``.
     ``run_info=True`` also stores ``dataset.run`` (timings) under ``meta["run"]``.
@@ -229,21 +333,34 @@ def save_dataset(dataset: JointSpaceDataset, path, run_info: bool = False) -> Pa
     meta = dict(dataset.meta)
     meta["format"], meta["format_version"] = FORMAT, FORMAT_VERSION
     meta.pop("run", None)
+    meta.pop("sha256", None)
     if run_info and dataset.run:
         meta["run"] = dataset.run
     if dataset.grid is not None:
         meta["grid_shape"] = list(dataset.grid.shape)
-        arrays["grid_in_collision"] = dataset.grid.in_collision
-        arrays["grid_d"] = dataset.grid.d
+        arrays["grid_in_collision"] = np.asarray(dataset.grid.in_collision)
+        arrays["grid_d"] = np.asarray(dataset.grid.d)
         for i, ax in enumerate(dataset.grid.axes):
             arrays[f"grid_axis{i}"] = np.asarray(ax)
     else:
         meta.pop("grid_shape", None)
-    arrays["meta"] = np.array(json.dumps(meta, sort_keys=True))
+    problem = _layout_problem(meta, arrays) or _label_problem(meta, arrays)
+    if problem:
+        raise InputError(f"dataset not saved to {str(path)!r}: {problem}; save a dataset as sample_dataset returns it")
     try:
-        _write_npz(path, arrays)
+        meta["sha256"] = state_digest(meta, arrays)
+        arrays["meta"] = np.array(json.dumps(meta, sort_keys=True, allow_nan=False))
+    except (TypeError, ValueError) as exc:
+        raise InputError(
+            f"dataset not saved to {str(path)!r}: its meta is not plain JSON with finite numbers ({exc})"
+        ) from None
+    try:
+        with atomic_output(path) as tmp:
+            _write_npz(tmp, arrays)
     except OSError as exc:
-        raise ModelFileError(f"cannot write dataset {str(path)!r}: {exc}") from None
+        raise ModelFileError(
+            f"cannot write dataset {str(path)!r}: {exc.strerror or exc}; check that its folder exists and is writable"
+        ) from None
     return path
 
 
@@ -255,7 +372,9 @@ def _fail(path, why: str) -> ModelFileError:
 
 
 def load_dataset(path) -> JointSpaceDataset:
-    """Read a dataset written by :func:`save_dataset`; any damage raises :class:`ModelFileError`."""
+    """Read a dataset written by :func:`save_dataset`; damage, a checksum mismatch or labels that
+    contradict each other raise :class:`ModelFileError`. Version 1 files (no checksum) are read
+    too, their layout and labels checked the same way."""
     path = Path(path)
     if not path.is_file():
         raise ModelFileError(f"dataset file not found: {str(path)!r}; check the path")
@@ -271,55 +390,38 @@ def load_dataset(path) -> JointSpaceDataset:
     if "meta" not in raw:
         raise _fail(path, "no 'meta' entry")
     try:
-        meta = json.loads(str(raw["meta"]))
+        meta = json.loads(str(raw.pop("meta")))
     except (TypeError, ValueError) as exc:
         raise _fail(path, f"'meta' is not JSON ({exc})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise _fail(path, f"'meta' does not name the format {FORMAT!r}")
-    if meta.get("format_version") != FORMAT_VERSION:
+    version = meta.get("format_version")
+    readable = (_VERSION_WITHOUT_CHECKSUM, FORMAT_VERSION)
+    if isinstance(version, bool) or not isinstance(version, int) or version not in readable:
         raise ModelFileError(
-            f"dataset {str(path)!r} has format version {meta.get('format_version')!r}; this hybrid-collision "
-            f"reads version {FORMAT_VERSION}. Re-sample it with this version (`hybrid-collision sample`)"
+            f"dataset {str(path)!r} has format version {version!r}; this hybrid-collision reads versions "
+            f"{readable[0]} and {readable[1]}. Re-sample it with this version (`hybrid-collision sample`)"
         )
-    for key in ("joints", "box", "periodic", "n_random"):
-        if key not in meta:
-            raise _fail(path, f"'meta' lacks {key!r}")
-    missing = [n for n in _ROW_ARRAYS + _SURFACE_ARRAYS if n not in raw]
-    if missing:
-        raise _fail(path, f"missing arrays {missing}")
-    k = len(meta["joints"])
-    for name in ("q", "surface"):
-        if raw[name].ndim != 2:
-            raise _fail(path, f"array {name!r} has shape {raw[name].shape}, expected (rows, {k})")
-    n, m = raw["q"].shape[0], raw["surface"].shape[0]
-    expect = {
-        "q": (n, k), "d": (n,), "jacobian": (n, k), "in_collision": (n,), "witness": (n, k),
-        "surface": (m, k), "surface_inside": (m, k), "surface_outside": (m, k), "surface_normal": (m, k),
-    }
-    for name, shape in expect.items():
-        arr = raw[name]
-        if arr.shape != shape:
-            raise _fail(path, f"array {name!r} has shape {arr.shape}, expected {shape}")
-        want = np.bool_ if name == "in_collision" else np.float64
-        if arr.dtype != want:
-            raise _fail(path, f"array {name!r} has dtype {arr.dtype}, expected {np.dtype(want)}")
-        if want is np.float64 and not np.all(np.isfinite(arr)):
-            raise _fail(path, f"array {name!r} holds NaN or inf")
-    if not 0 <= int(meta["n_random"]) <= n or n - int(meta["n_random"]) != m:
-        raise _fail(path, f"meta n_random={meta['n_random']} does not match {n} rows and {m} surface points")
+    problem = _layout_problem(meta, raw)
+    if problem:
+        raise _fail(path, problem)
+    if version == FORMAT_VERSION:
+        try:
+            ok = meta.get("sha256") == state_digest(meta, raw)
+        except ValueError:  # NaN or inf in meta: not written by save_dataset
+            ok = False
+        if not ok:
+            raise _fail(path, "checksum mismatch: the file was modified or damaged after it was written")
+    problem = _label_problem(meta, raw)
+    if problem:
+        raise _fail(path, problem)
     grid = None
     if "grid_shape" in meta:
-        shape = tuple(meta["grid_shape"])
-        names = ["grid_in_collision", "grid_d"] + [f"grid_axis{i}" for i in range(k)]
-        if len(shape) != k or any(name not in raw for name in names):
-            raise _fail(path, "grid entries incomplete")
-        axes = [raw[f"grid_axis{i}"] for i in range(k)]
-        if tuple(len(a) for a in axes) != shape or raw["grid_in_collision"].shape != shape or raw["grid_d"].shape != shape:
-            raise _fail(path, "grid arrays do not match meta grid_shape")
-        if raw["grid_in_collision"].dtype != np.bool_:
-            raise _fail(path, "grid_in_collision is not bool")
-        grid = JointSpaceGrid(axes=axes, in_collision=raw["grid_in_collision"], d=raw["grid_d"])
+        k = len(meta["joints"])
+        grid = JointSpaceGrid(axes=[raw[f"grid_axis{i}"] for i in range(k)], in_collision=raw["grid_in_collision"],
+                              d=raw["grid_d"])
     run = meta.pop("run", {})
+    meta.pop("sha256", None)
     return JointSpaceDataset(
         **{name: raw[name] for name in _ROW_ARRAYS + _SURFACE_ARRAYS}, meta=meta, grid=grid, run=run
     )

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from hybrid_collision.errors import InputError
+from hybrid_collision.files import save_figure
 from hybrid_collision.jointspace.dataset import JointSpaceDataset, label_grid
 from hybrid_collision.jointspace.grid import grid_axes, grid_points
 from hybrid_collision.jointspace.oracle import CollisionOracle
@@ -61,8 +62,7 @@ def figure_cartesian_distance(path, pair: JointSpacePair, resolution: int = 100,
     for ax in (left, right):
         ax.set_xlabel(f"{pair.joints[0]} (rad)")
         ax.set_ylabel(f"{pair.joints[1]} (rad)")
-    path = Path(path)
-    fig.savefig(path, dpi=110)
+    path = save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -102,7 +102,6 @@ def figure_joint_space_distance(
         ax.set_xlabel(f"{joints[0]} (rad)")
         ax.set_ylabel(f"{joints[1]} (rad)")
     fig.colorbar(im, ax=panels[0].tolist(), label="dS (rad), < 0 in collision")
-    path = Path(path)
-    fig.savefig(path, dpi=110)
+    path = save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from hybrid_collision.errors import InputError
+from hybrid_collision.files import save_figure
 
 
 def _pyplot():
@@ -102,7 +103,7 @@ def draw_safety_torque(ax, result) -> None:
 def _save(fig, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
     _pyplot().close(fig)
     return path
 
