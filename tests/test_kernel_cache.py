@@ -74,13 +74,18 @@ def test_a_damaged_or_foreign_library_is_rebuilt(tmp_path, damage):
     (folder,) = _kernel_folders(tmp_path)
     library = _library(folder)
     if damage == "garbage":
-        library.write_bytes(b"\x7fELF not really a library")
+        content = b"\x7fELF not really a library"
     elif damage == "truncated":
-        library.write_bytes(library.read_bytes()[:4096])
+        content = library.read_bytes()[:4096]
     else:  # another model's library under this name
         other = hc.build_capsule_model(hc.load_config("solo12"), hc.load_robot("solo12"))
         other.set_backend("c", cache_dir=tmp_path / "other").evaluate(Q)
-        library.write_bytes(_library(_kernel_folders(tmp_path / "other")[0]).read_bytes())
+        content = _library(_kernel_folders(tmp_path / "other")[0]).read_bytes()
+    # a new file under the library's name: this process still maps the old one (writing into a
+    # mapped library in place would crash this very process, not test the cache)
+    replacement = library.with_name("replacement.tmp")
+    replacement.write_bytes(content)
+    os.replace(replacement, library)
     model = hc.load_model("solo12", backend="c", cache_dir=tmp_path)
     np.testing.assert_allclose(model.evaluate(Q).distances, expected, atol=1e-12)
     assert _kernel_folders(tmp_path) == [folder]
