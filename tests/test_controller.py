@@ -67,11 +67,18 @@ def test_repulsive_torque_increases_distance(model):
 def test_bad_gains_and_inputs(model):
     with pytest.raises(hc.InputError, match="one value per pair"):
         SafetyController(model, d0=np.ones(3))
-    with pytest.raises(hc.InputError, match="≥ 0"):
+    with pytest.raises(hc.InputError, match=r"ke must be within \[0, 1e\+09\], got -1.0: .*attracts"):
         SafetyController(model, ke=-1.0)
+    with pytest.raises(hc.InputError, match=r"d0 must be within \[0, 1000\], got 1e\+308"):
+        SafetyController(model, ke=1e308, d0=1e308)
+    with pytest.raises(hc.InputError, match=r"kv must be within"):
+        SafetyController(model, kv=1e12)
     with pytest.raises(hc.InputError, match="torque_limit"):
         SafetyController(model, torque_limit=0.0)
     ctrl = SafetyController(model)
+    # the largest accepted gains and an absurd velocity still give a finite torque
+    tau = SafetyController(model, ke=1e9, kv=1e9, d0=1e3).torque(np.zeros(12), np.full(12, 1e300))
+    assert np.all(np.isfinite(tau)) and np.abs(tau).max() <= 2.7 + 1e-12
     with pytest.raises(hc.InputError, match="v must have shape"):
         ctrl.torque(np.zeros(12), np.zeros(11))
     with pytest.raises(hc.InputError, match="non-finite"):

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 import hybrid_collision as hc
 from hybrid_collision.errors import HybridCollisionError
-from hybrid_collision.model import _digest
+from hybrid_collision.files import state_digest as _digest
 
 SHIPPED = Path(str(resources.files("hybrid_collision") / "robots" / "solo12_model.npz"))
 QUICK = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

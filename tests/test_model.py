@@ -123,7 +123,7 @@ def test_corrupt_and_incompatible_files(model, tmp_path):
         load_model(_rewrite(path, tmp_path / "v99.npz", version))
 
     def other_robot(arrays):
-        from hybrid_collision.model import _digest
+        from hybrid_collision.files import state_digest as _digest
 
         meta = json.loads(str(arrays["meta"]))
         meta["robot"]["example_robot_data"] = "solo8"

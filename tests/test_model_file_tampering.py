@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import hybrid_collision as hc
-from hybrid_collision.model import _digest
+from hybrid_collision.files import state_digest as _digest
 
 SHIPPED = Path(str(resources.files("hybrid_collision") / "robots" / "solo12_model.npz"))
 
@@ -46,7 +46,12 @@ CASES = {
     "a body paired with itself": (
         lambda m: m["capsule_pairs"].__setitem__(0, ["FL_UPPER_LEG", "FL_UPPER_LEG"]), None, "with itself"),
     "a negative stiffness": (None, lambda a: a.__setitem__("gains_ke", -a["gains_ke"]), "negative"),
-    "a negative threshold": (None, lambda a: a["gains_d0"].__setitem__(3, -0.05), "negative"),
+    "a negative threshold": (None, lambda a: a["gains_d0"].__setitem__(3, -0.05), "negative d0 disables"),
+    "an absurd stiffness": (None, lambda a: a["gains_ke"].__setitem__(0, 1e300), "must be within [0, 1e+09]"),
+    "an absurd network weight": (None, lambda a: a["approx1/W0"].__setitem__((0, 0), 1e300), "beyond ±1e+08"),
+    "an absurd offset": (lambda m: m["approximators"][2].__setitem__("offset", 1e300), None, "beyond ±1e+08"),
+    "a capsule a kilometre long": (
+        lambda m: m["capsules"]["FL_UPPER_LEG"].__setitem__("b", [0.0, 0.0, -5e3]), None, "within ±1000 m"),
     "a non-finite damping": (None, lambda a: a["gains_kv"].__setitem__(0, np.inf), "finite"),
     "a gain per pair missing": (None, lambda a: a.__setitem__("gains_d0", a["gains_d0"][:-1]), "one finite"),
     "a zero torque limit": (lambda m: m.__setitem__("torque_limit", 0.0), None, "torque_limit"),

@@ -22,12 +22,32 @@ class SafetyOutput:
     distance_rates: np.ndarray  # (..., P) ḋ = J v
 
 
+#: Largest gains accepted (units of the pair: m or rad). Beyond them the spring is a typo, and the
+#: products of eq. 9 could overflow.
+GAIN_BOUNDS = {"d0": 1e3, "ke": 1e9, "kv": 1e9}
+#: Each of the spring and damper terms of one pair is clipped to this (N or N·m; a float too); far above
+#: any actuator, so only a damaged model or an absurd velocity ever reaches it, and the torque's
+#: direction then still comes out finite.
+FORCE_BOUND = 1e30
+
+
 def _per_pair(value, n_pairs: int, name: str) -> np.ndarray:
     arr = as_finite_array(value, name)
     arr = np.broadcast_to(arr, (n_pairs,)).copy() if arr.ndim == 0 else arr
     if arr.shape != (n_pairs,):
         raise InputError(f"{name} must be a scalar or one value per pair ({n_pairs}), got shape {arr.shape}")
+    check_gain(arr, name)
     return arr
+
+
+def check_gain(values: np.ndarray, name: str, pair_names=None) -> None:
+    """``values`` of gain ``name`` (d0, ke or kv) are ≥ 0 and within :data:`GAIN_BOUNDS`."""
+    bad = np.flatnonzero((values < 0) | (values > GAIN_BOUNDS[name]))
+    if bad.size:
+        k = int(bad[0])
+        which = f" of pair {pair_names[k]!r}" if pair_names is not None else ""
+        raise InputError(f"{name}{which} must be within [0, {GAIN_BOUNDS[name]:g}], got {float(values[k])!r}: a "
+                         "negative d0 disables the pair, a negative ke or kv attracts the bodies, a huge one is a typo")
 
 
 def torque_limits(limit, nq: int) -> np.ndarray | None:
@@ -46,7 +66,10 @@ def repulsion(d, jac, v, d0, ke, kv) -> tuple[np.ndarray, np.ndarray, np.ndarray
     ``τ = Jᵀ f`` (eq. 9–10), over any batch shape."""
     rate = np.einsum("...pn,...n->...p", jac, v)
     active = d < d0
-    forces = np.where(active, -ke * (d - d0) - kv * rate, 0.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        spring = np.minimum(-ke * (d - d0), FORCE_BOUND)
+        damper = np.where(kv == 0, 0.0, np.clip(kv * rate, -FORCE_BOUND, FORCE_BOUND))
+    forces = np.where(active, spring - damper, 0.0)
     tau = np.einsum("...pn,...p->...n", jac, forces)
     return rate, active, forces, tau
 
@@ -101,8 +124,6 @@ class SafetyController:
         self.d0 = _per_pair(model.gains.d0 if d0 is None else d0, n_pairs, "d0")
         self.ke = _per_pair(model.gains.ke if ke is None else ke, n_pairs, "ke")
         self.kv = _per_pair(model.gains.kv if kv is None else kv, n_pairs, "kv")
-        if np.any(self.ke < 0) or np.any(self.kv < 0):
-            raise InputError("ke and kv must be ≥ 0 (a negative gain would attract the bodies)")
         self.torque_limit = torque_limits(model.torque_limit if torque_limit is None else torque_limit, model.nq)
         model_limit = torque_limits(model.torque_limit, model.nq)
         self._model_gains = (

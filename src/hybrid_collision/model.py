@@ -3,7 +3,6 @@ Jacobian row per pair (DESIGN §1, §5)."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import zipfile
 from dataclasses import dataclass
@@ -17,7 +16,7 @@ from hybrid_collision.capsules.capsule import Capsule
 from hybrid_collision.capsules.model import CapsuleModel, CapsulePair
 from hybrid_collision.config import RobotSource
 from hybrid_collision.errors import HybridCollisionError, ModelFileError
-from hybrid_collision.files import atomic_output
+from hybrid_collision.files import atomic_output, state_digest
 from hybrid_collision.result import CollisionResult
 
 MODEL_FORMAT = "hybrid-collision/model"
@@ -144,15 +143,13 @@ class HybridCollisionModel:
             if k != len(indices):
                 raise HybridCollisionError(f"learned pair {pair.name!r}: its approximator takes {k} joints, the "
                                            f"pair has {len(indices)}")
+        from hybrid_collision.controller import check_gain, torque_limits
+
         for k, value in vars(self.gains).items():
             arr = np.asarray(value)
             if arr.shape != (len(names),) or arr.dtype.kind not in "iuf" or not np.all(np.isfinite(arr)):
                 raise HybridCollisionError(f"gains.{k} must hold one finite number per pair ({len(names)})")
-            if np.any(arr < 0):
-                bad = names[int(np.argmax(arr < 0))]
-                raise HybridCollisionError(f"gains.{k} of pair {bad!r} is negative ({float(arr.min())!r}): a "
-                                           "negative d0 disables the pair, a negative ke or kv attracts the bodies")
-        from hybrid_collision.controller import torque_limits
+            check_gain(arr, k, names)
 
         torque_limits(self.torque_limit, self.nq)
 
@@ -213,7 +210,7 @@ class HybridCollisionModel:
 
     def content_digest(self) -> str:
         """SHA-256 of the model's content, as :meth:`save` stores it (equal models, equal digests)."""
-        return _digest(*self._state())
+        return state_digest(*self._state())
 
     # -- persistence -------------------------------------------------------------------------
     def _state(self) -> tuple[dict, dict[str, np.ndarray]]:
@@ -256,7 +253,7 @@ class HybridCollisionModel:
         """Write the whole model to one ``.npz`` (no pickle; JSON meta with format version and a
         SHA-256 over meta and arrays so that tampering or truncation is detected on load)."""
         meta, arrays = self._state()
-        meta["sha256"] = _digest(meta, arrays)
+        meta["sha256"] = state_digest(meta, arrays)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_output(path) as tmp, open(tmp, "wb") as fh:
@@ -279,16 +276,6 @@ def json_safe(value):
     if isinstance(value, np.bool_):
         return bool(value)
     return value
-
-
-def _digest(meta: dict, arrays: dict[str, np.ndarray]) -> str:
-    h = hashlib.sha256()
-    h.update(json.dumps({k: v for k, v in meta.items() if k != "sha256"}, sort_keys=True).encode())
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(arrays[name])
-        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
 
 
 def builtin_models() -> list[str]:
@@ -319,7 +306,11 @@ def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
             f"{where} has format version {meta.get('format_version')!r}; this version reads "
             f"{MODEL_FORMAT_VERSION}: rebuild the model with this version"
         )
-    if meta.get("sha256") != _digest(meta, arrays):
+    try:
+        digest = state_digest(meta, arrays)
+    except ValueError:  # NaN or inf in the metadata: never written by save
+        digest = None
+    if digest is None or meta.get("sha256") != digest:
         raise ModelFileError(f"{where} failed its checksum: it was modified or damaged; rebuild it")
     return meta, arrays
 

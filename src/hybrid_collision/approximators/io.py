@@ -29,6 +29,11 @@ def _ensure_registered() -> None:
     from hybrid_collision.approximators import fourier, mlp, svr  # noqa: F401
 
 
+#: Largest magnitude a stored parameter may have: a trained network, SVR or Fourier series never
+#: comes near it, and it keeps every prediction and gradient far from overflow.
+PARAMETER_BOUND = 1e8
+
+
 def approximator_from_state(meta: dict[str, Any], arrays: dict[str, np.ndarray], where: str = "file") -> Approximator:
     """Rebuild an approximator from :meth:`Approximator.to_state` output (raises ModelFileError)."""
     _ensure_registered()
@@ -45,6 +50,13 @@ def approximator_from_state(meta: dict[str, Any], arrays: dict[str, np.ndarray],
         if not is_finite_real(offset):
             raise ModelFileError(f"{where}: offset must be a finite number, got {offset!r}")
         approx.offset = float(offset)
+        for name, a in arrays.items():
+            values = np.asarray(a)
+            if values.dtype.kind in "fiu" and values.size and not np.all(np.abs(values) <= PARAMETER_BOUND):
+                raise ModelFileError(f"{where}: approximator array {name!r} holds a value beyond ±{PARAMETER_BOUND:g} "
+                                     "(non-finite or absurd): the file is damaged; retrain the pair")
+        if abs(approx.offset) > PARAMETER_BOUND:
+            raise ModelFileError(f"{where}: offset {approx.offset!r} is beyond ±{PARAMETER_BOUND:g}: the file is damaged")
         approx._set_state(meta["state"], arrays)
     except ModelFileError:
         raise

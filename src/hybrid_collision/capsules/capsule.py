@@ -11,6 +11,10 @@ from hybrid_collision.errors import InputError
 from hybrid_collision.validation import as_finite_array
 
 
+#: No capsule of a robot reaches a kilometre from its link frame; larger values are a unit or file error.
+SIZE_BOUND = 1e3
+
+
 @dataclass(frozen=True, eq=False)
 class Capsule:
     """``{p : d(p, [a, b]) ≤ radius}`` (eq. 1). ``a``, ``b`` (3,) endpoints in the link frame (m)."""
@@ -30,6 +34,9 @@ class Capsule:
             raise InputError(f"capsule radius must be a number, got {self.radius!r}") from None
         if not math.isfinite(radius) or radius < 0:
             raise InputError(f"capsule radius must be finite and ≥ 0, got {radius!r}")
+        if radius > SIZE_BOUND or np.abs(a).max() > SIZE_BOUND or np.abs(b).max() > SIZE_BOUND:
+            raise InputError(f"capsule endpoints and radius must be within ±{SIZE_BOUND:g} m of the link frame "
+                             f"(got a {a.tolist()}, b {b.tolist()}, radius {radius!r}): metres, not millimetres?")
         a, b = a.copy(), b.copy()
         a.flags.writeable = False
         b.flags.writeable = False

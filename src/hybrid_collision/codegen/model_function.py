@@ -18,6 +18,7 @@ import numpy as np
 from hybrid_collision.codegen.capsule_terms import JointMoments, capsule_pair_terms, symbolic_capsule
 from hybrid_collision.codegen.casadi_ops import CasadiOps
 from hybrid_collision.codegen.kinematics import SymbolicKinematics
+from hybrid_collision.controller import FORCE_BOUND
 from hybrid_collision.errors import ConfigError
 
 
@@ -110,15 +111,16 @@ def _torque_limit(model) -> np.ndarray | None:
 
 def safety_torque_expr(d: ca.SX, jac: ca.SX, v: ca.SX, gains, limit: np.ndarray | None) -> ca.SX:
     """``τ = Σ_k J_kᵀ f_k``, ``f_k = −ke (d_k − d0) − kv J_k v`` where ``d_k < d0``, else 0
-    (eq. 9–10); then one common factor ``1 / max(1, max_j |τ_j| / limit_j)`` (direction kept)."""
+    (eq. 9–10; each term clipped to ``FORCE_BOUND`` as in :func:`~hybrid_collision.controller.repulsion`);
+    then one common factor ``1 / max(1, max_j |τ_j| / limit_j)`` (direction kept)."""
     d0 = np.asarray(gains.d0, dtype=float)
     ke = np.asarray(gains.ke, dtype=float)
     kv = np.asarray(gains.kv, dtype=float)
     forces = []
     for k in range(d.numel()):
-        f = -ke[k] * (d[k] - d0[k])
+        f = ca.fmin(-ke[k] * (d[k] - d0[k]), FORCE_BOUND)
         if kv[k] != 0.0:
-            f = f - kv[k] * ca.mtimes(jac[k, :], v)
+            f = f - ca.fmin(ca.fmax(kv[k] * ca.mtimes(jac[k, :], v), -FORCE_BOUND), FORCE_BOUND)
         forces.append(ca.if_else(d[k] < d0[k], f, 0.0))
     tau = ca.mtimes(jac.T, ca.vertcat(*forces))
     if limit is None:
