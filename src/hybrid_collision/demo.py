@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from hybrid_collision.cache import cache_key, code_version
+from hybrid_collision.files import atomic_write_text
 from hybrid_collision.config import CollisionConfig, load_config
 from hybrid_collision.validation import int_at_least
 
@@ -182,7 +183,7 @@ def run_demo(robot: str | Path = "solo12", out_dir: str | Path = "out/demo", *, 
 
     summary["seconds"] = time.perf_counter() - total
     summary = json_safe(summary)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     report = write_report(summary, out / "report.md")
     _say(f"[demo] wrote {report} and {out / 'summary.json'} ({summary['seconds']:.0f} s)")
     return summary

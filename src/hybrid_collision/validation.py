@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
+
 import numpy as np
 
 from hybrid_collision.errors import InputError
@@ -81,3 +84,29 @@ def checked_out(array, shape: tuple[int, ...], name: str) -> np.ndarray:
         got = f"{array.dtype} array of shape {array.shape}" if isinstance(array, np.ndarray) else type(array).__name__
         raise InputError(f"{name} must be a writeable C-contiguous float64 array of shape {shape}, got {got}")
     return array
+
+
+def physical_memory() -> int | None:
+    """This machine's physical memory in bytes (None where the system does not tell)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes as a short text: ``'512 bytes'``, ``'1.5 GB'`` (powers of 1000)."""
+    for unit in ("bytes", "kB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.3g} {unit}"
+        n /= 1000
+    raise AssertionError("unreachable")
+
+
+def check_memory(nbytes: float, what: str, fix: Callable[[int], str]) -> None:
+    """Refuse (:class:`InputError`) what needs an estimated ``nbytes`` when this machine has less
+    physical memory; ``fix(memory)`` says how to lower it."""
+    memory = physical_memory()
+    if memory is not None and nbytes > memory:
+        raise InputError(f"{what} needs about {format_bytes(nbytes)} of memory, more than this machine's "
+                         f"{format_bytes(memory)}; {fix(memory)}")

@@ -8,9 +8,7 @@ value[i0, i1, (i2)] belongs to (axes[0][i0], axes[1][i1], ...).
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from scipy import ndimage
@@ -18,6 +16,7 @@ from scipy.spatial import cKDTree
 
 from hybrid_collision.errors import InputError
 from hybrid_collision.jointspace.box import JointBox
+from hybrid_collision.validation import check_memory
 
 
 @dataclass
@@ -36,32 +35,6 @@ class JointSpaceGrid:
     def q(self) -> np.ndarray:
         """The grid nodes as (G, k), G = prod(shape), in ``ij`` order."""
         return grid_points(self.axes)
-
-
-def physical_memory() -> int | None:
-    """This machine's physical memory in bytes (None where the system does not tell)."""
-    try:
-        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
-    except (AttributeError, OSError, ValueError):
-        return None
-
-
-def format_bytes(n: float) -> str:
-    """``n`` bytes as a short text: ``'512 bytes'``, ``'1.5 GB'`` (powers of 1000)."""
-    for unit in ("bytes", "kB", "MB", "GB", "TB", "PB"):
-        if n < 1000 or unit == "PB":
-            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.3g} {unit}"
-        n /= 1000
-    raise AssertionError("unreachable")
-
-
-def check_memory(nbytes: float, what: str, fix: Callable[[int], str]) -> None:
-    """Refuse (:class:`InputError`) what needs an estimated ``nbytes`` when this machine has less
-    physical memory; ``fix(memory)`` says how to lower it."""
-    memory = physical_memory()
-    if memory is not None and nbytes > memory:
-        raise InputError(f"{what} needs about {format_bytes(nbytes)} of memory, more than this machine's "
-                         f"{format_bytes(memory)}; {fix(memory)}")
 
 
 def grid_bytes_per_node(k: int) -> int:

@@ -45,7 +45,7 @@ from scipy.spatial import cKDTree
 
 from hybrid_collision.errors import InputError
 from hybrid_collision.jointspace.box import JointBox
-from hybrid_collision.jointspace.grid import check_memory
+from hybrid_collision.validation import check_memory
 from hybrid_collision.jointspace.oracle import CollisionOracle
 from hybrid_collision.jointspace.signed_distance import make_tree
 from hybrid_collision.validation import positive_int

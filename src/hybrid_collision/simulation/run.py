@@ -21,7 +21,7 @@ import numpy as np
 
 from hybrid_collision.controller import SafetyController
 from hybrid_collision.errors import InputError
-from hybrid_collision.jointspace.grid import check_memory
+from hybrid_collision.validation import check_memory
 from hybrid_collision.simulation.ground_truth import GroundTruthSummary, MeshGroundTruth
 from hybrid_collision.simulation.ik import FootIK, leg_joints
 from hybrid_collision.simulation.motions import Motion, Reference, get_motion, make_reference
