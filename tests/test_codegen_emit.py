@@ -299,3 +299,94 @@ def test_contract_errors(feet, tmp_path):
         emit_c("m", feet, NAMES, 12, tmp_path, precision="half")
     with pytest.raises(hc.ConfigError, match="509"):
         emit_c("m", feet, NAMES[:5] + ["x" * 600], 12, tmp_path)
+
+
+def _min_max_function():
+    """Minima and maxima of the input against constants (both operand orders, the clamp chain of
+    the segment kernel, negative and tiny constants) and against each other."""
+    x = ca.SX.sym("x", 2)
+    a, b = x[0], x[1]
+    exprs = [
+        ca.fmax(a, 0), ca.fmin(a, 1), ca.fmin(ca.fmax(a, 0), 1), ca.fmax(0, a), ca.fmin(1, a),
+        ca.fmax(a, -2.5), ca.fmin(a, -2.5), ca.fmax(a, 1e-300), ca.fmin(ca.fmax(b * a, 0), 1),
+        ca.fmin(a, b), ca.fmax(a, b),
+    ]
+    q = ca.SX.sym("q", 2)
+    dist = ca.Function("distances", [q], [ca.sum1(q), ca.DM.ones(1, 2) @ ca.SX.eye(2)], ["q"], ["d", "J"])
+    return {"distances": dist, "minmax": ca.Function("minmax", [x], [ca.vertcat(*exprs)], ["x"], ["y"])}
+
+
+def _c_min(a, b):
+    return np.where(a < b, a, b)  # the emitted (a < b) ? a : b
+
+
+def _c_max(a, b):
+    return np.where(a > b, a, b)
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_min_max_against_constants_exact(precision, tmp_path):
+    """Min/max against a constant read the constant from a variable the compiler cannot fold
+    (so gcc emits minsd/maxsd instead of branching on the clamps): the values are exactly those
+    of the C expressions with the literal, signed zeros included."""
+    lib = generate_c("minmax", _min_max_function(), ["p"], 2, tmp_path, precision)
+    src = lib.code.c_path.read_text()
+    body = src[src.index("static void hc_eval_minmax"):]
+    body = body[:body.index("\n}\n")]
+    assert "o0 = u0_0 - u0_0;" in body and re.search(r"o\d = o0 \+ 1\.0f?;", body)
+    assert not re.search(r"[<>] \(?-?\d", body)  # no literal bound left in a min/max
+    dt = np.float32 if precision == "float" else np.float64
+    vals = np.array([-3.0, -2.5, -1.0, -1e-300, -0.0, 0.0, 1e-300, 0.25, 1.0, 1.5, 2.0], dt)
+    x = np.array(list(itertools.product(vals, vals)), dt)
+    (y,), bad = lib.call("minmax", x)
+    assert bad == 0
+    a, b = x[:, 0], x[:, 1]
+    zero, one, k25, tiny = dt(0.0), dt(1.0), dt(-2.5), dt(1e-300)
+    ref = [
+        _c_max(a, zero), _c_min(a, one), _c_min(_c_max(a, zero), one), _c_max(zero, a), _c_min(one, a),
+        _c_max(a, k25), _c_min(a, k25), _c_max(a, tiny), _c_min(_c_max(b * a, zero), one),
+        _c_min(a, b), _c_max(a, b),
+    ]
+    for i, r in enumerate(ref):
+        np.testing.assert_array_equal(y[:, i], r, err_msg=f"expression {i}")
+        if i not in (3, 4):  # fmax(0, a), fmin(1, a): CasADi may swap the operands (sign of 0)
+            np.testing.assert_array_equal(np.signbit(y[:, i]), np.signbit(r), err_msg=f"expression {i}")
+
+
+def test_negative_zero_bound_keeps_its_literal():
+    """``o0 + (-0.0)`` would be +0: a -0 bound stays a literal."""
+    from hybrid_collision.codegen import emit
+
+    ops = emit._Operands(emit._Math("double"))
+    ops.const[1], ops.text[1] = -0.0, "(-0.0)"
+    ops.const[2], ops.text[2] = 2.0, "2.0"
+    assert ops.opaque_constant(1) == ("(-0.0)", frozenset())
+    assert ops.opaque_constant(2) == ("o1", frozenset({"o1"}))
+    assert ops.opaque == {0.0: "o0", 2.0: "o1"}
+
+
+def test_interleave_keeps_dependencies():
+    """The interleaved order is a permutation of the statements in which every value is computed
+    before it is read; a group longer than the limit stays whole."""
+    from hybrid_collision.codegen import emit
+
+    rng = np.random.default_rng(0)
+    stmts, names, n = [], [], 0
+    sizes = [5, 30, 2, 17, emit._INTERLEAVE_MAX_GROUP + 5, 8, 1, 12, 40, 3]
+    for size in sizes:
+        for _ in range(size - 1):
+            reads = set(rng.choice(names, size=min(len(names), 3), replace=False)) if names else set()
+            stmts.append((f"w{n}", "x", frozenset(reads | {"u0_0", "o0"})))
+            names.append(f"w{n}")
+            n += 1
+        stmts.append((None, f"y0[{len(sizes)}] = w{n - 1}", frozenset({f"w{n - 1}"})))
+    out = emit._interleave(stmts, 4)
+    assert sorted(map(repr, out)) == sorted(map(repr, stmts))
+    seen: set[str] = set()
+    for target, _, reads in out:
+        assert all(r in seen for r in reads if r.startswith("w"))
+        if target is not None:
+            seen.add(target)
+    big = stmts[sum(sizes[:4]):sum(sizes[:5])]
+    start = out.index(big[0])
+    assert out[start:start + len(big)] == big

@@ -366,6 +366,20 @@ def _wrap(items: list[str], first: str, width: int = 96) -> list[str]:
 
 
 _COMPARISONS = {ca.OP_LT: "<", ca.OP_LE: "<=", ca.OP_EQ: "==", ca.OP_NE: "!="}
+#: One statement of a generated function: target variable (None for an output write), C right-hand
+#: side (or the whole assignment of an output), the variables it reads.
+_Stmt = tuple[str | None, str, frozenset[str]]
+#: Outputs whose statements are interleaved (_interleave). Solo12 distances, gcc 12 -O3, µs per
+#: call over random configurations: 1 (depth-first) 0.95, 3 0.94, 4 0.91, 6 0.91, 8 0.92, 12 1.04,
+#: 24 1.59 (spills); 2 and 6 also hit an unexplained 1.4× slowdown of the float build when the
+#: inputs are not read in memory order, 4 did not (double and float, 4 input patterns).
+_INTERLEAVE = 4
+#: Output groups longer than this (statements) are not interleaved: the 3-D shoulder networks of
+#: Solo12 (2400 statements each) interleaved by 4 add 5 % instructions (spills).
+_INTERLEAVE_MAX_GROUP = 400
+#: Runs of structural zeros up to this length are written as single stores (gcc merges them into
+#: vector stores), longer ones by a loop.
+_ZERO_UNROLL = 16
 
 
 class _Operands:
@@ -380,6 +394,22 @@ class _Operands:
         self.cond: dict[int, tuple[str, frozenset[str]]] = {}  # boolean values: C condition, uses
         self.negates: dict[int, int] = {}  # OP_NOT: work index of the negated condition
         self.select_zero: dict[int, tuple[int, int]] = {}  # OP_IF_ELSE_ZERO: (condition, value)
+        self.opaque: dict[float, str] = {}  # constant -> variable holding it, unknown to the compiler
+
+    def opaque_constant(self, w: int) -> tuple[str, frozenset[str]]:
+        """Operand ``w`` for a min/max: a constant becomes a variable ``o<k>`` holding it that the
+        compiler cannot fold (see :func:`_opaque_definitions`), anything else stays as it is."""
+        if w not in self.const:
+            return self.text[w], self.uses[w]
+        value = self.const[w]
+        if value == 0.0 and np.signbit(value):
+            return self.text[w], frozenset()  # +0 + (-0) is +0: keep the literal
+        if not self.opaque:
+            self.opaque[0.0] = "o0"  # +0, the others are defined from it
+        if value not in self.opaque:
+            self.opaque[value] = f"o{len(self.opaque)}"
+        name = self.opaque[value]
+        return name, frozenset([name])
 
     def literal(self, value: float) -> str:
         text = self.m.literal(value)
@@ -430,6 +460,12 @@ def _translate(f: ca.Function, k: int, ops: _Operands, real: str, fast_tanh: boo
         inv = 1.0 / c if c != 0 else float("inf")
         if np.isfinite(inv) and np.isfinite(np.float32(inv) if real == "float" else inv) and inv != 0:
             return f"{a} * {ops.literal(inv)}", uses
+    if op in (ca.OP_FMIN, ca.OP_FMAX) and (ins[0] in ops.const) != (ins[1] in ops.const):
+        # min/max against a constant (the clamps of the segment kernel): with the literal, gcc
+        # specialises the code after the select for the constant and branches (data-dependent,
+        # badly predicted on varied inputs); against a variable it emits minsd/maxsd
+        (a, ua), (b, ub) = ops.opaque_constant(ins[0]), ops.opaque_constant(ins[1])
+        return m.expr(op, a, b), ua | ub
     if op == ca.OP_TANH and fast_tanh:
         m.used.add("tanh_exp")
         m.used.add("exp")
@@ -438,14 +474,91 @@ def _translate(f: ca.Function, k: int, ops: _Operands, real: str, fast_tanh: boo
     return m.expr(op, a, b), uses
 
 
+def _interleave(stmts: list[_Stmt], width: int = _INTERLEAVE) -> list[_Stmt]:
+    """Round-robin merge of ``width`` consecutive output groups (the statements from one output
+    write to the next, as CasADi's depth-first order emits them): each merge takes one statement of
+    each group in turn when what it reads is computed, else the next statement of the first
+    unfinished group (always ready: groups only read earlier groups). Independent pairs then
+    overlap in the instruction stream, so the out-of-order core hides the latency of each pair's
+    serial chain (division, clamps, square root) without the spills of full level orders."""
+    groups: list[list[_Stmt]] = [[]]
+    for st in stmts:
+        groups[-1].append(st)
+        if st[0] is None:
+            groups.append([])
+    out: list[_Stmt] = []
+    done: set[str] = set()
+
+    def take(st: _Stmt) -> None:
+        out.append(st)
+        if st[0] is not None:
+            done.add(st[0])
+
+    windows: list[list[list[_Stmt]]] = [[]]
+    for g in groups:
+        if len(g) > _INTERLEAVE_MAX_GROUP:  # e.g. a large network: alone, or it spills
+            windows += [[g], []]
+        elif g:
+            if len(windows[-1]) == width:
+                windows.append([])
+            windows[-1].append(g)
+    for window in windows:
+        pos = [0] * len(window)
+        left = sum(len(g) for g in window)
+        while left:
+            moved = False
+            for i, g in enumerate(window):
+                if pos[i] < len(g) and all(v in done or v[0] != "w" for v in g[pos[i]][2]):
+                    take(g[pos[i]])
+                    pos[i] += 1
+                    left -= 1
+                    moved = True
+            if not moved:
+                i = next(i for i, g in enumerate(window) if pos[i] < len(g))
+                take(window[i][pos[i]])
+                pos[i] += 1
+                left -= 1
+    return out
+
+
+def _opaque_definitions(f: ca.Function, ops: _Operands, live: set[str]) -> tuple[list[str], list[str]]:
+    """Statements defining the live opaque constants ``o<k>`` (and the variables they need).
+
+    ``o0 = u - u`` is +0 for the finite input element ``u`` (every input is checked finite before
+    ``hc_eval_*`` runs) and, without -ffinite-math-only (which the generated file refuses), no
+    compiler may fold ``u - u``; ``o<k> = o0 + c`` is then exactly ``c`` (``c`` is never -0), so
+    the values are those of the literals. Adds the input element read to ``live`` when no
+    live value reads one (not possible in practice: a min/max of constants is folded by CasADi).
+    """
+    names = {name: value for value, name in ops.opaque.items() if name in live}
+    if not names:
+        return [], []
+    names.pop("o0", None)
+    used = sorted(v for v in live if v.startswith("u"))
+    if used:
+        u = used[0]
+    else:
+        i = next(i for i in range(f.n_in()) if f.nnz_in(i) > 0)
+        u = f"u{i}_0"
+        live.add(u)
+    lines = [f"  o0 = {u} - {u}; /* +0, opaque to the optimiser: min/max below stay branch-free */"]
+    for name in sorted(names, key=lambda n: int(n[1:])):
+        lines.append(f"  {name} = o0 + {ops.literal(names[name])};")
+    return lines, ["o0"] + sorted(names, key=lambda n: int(n[1:]))
+
+
 def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math, fast_tanh: bool = True) -> list[str]:
     """The static straight-line function ``hc_eval_<name>`` from the SX algorithm.
 
     ``f`` must be built with ``live_variables=False`` (every instruction its own work index),
     so each value is one C variable assigned once. Constants are inlined, divisions by a
     constant become products with its reciprocal, ``if_else`` (CasADi's
-    ``(c ? x : 0) + (!c ? y : 0)``) becomes one ``c ? x : y`` testing the comparison itself, and
-    statements whose value is not needed any more are dropped.
+    ``(c ? x : 0) + (!c ? y : 0)``) becomes one ``c ? x : y`` testing the comparison itself,
+    statements whose value is not needed any more are dropped, min/max against a constant read it
+    from a variable the compiler cannot fold (:func:`_opaque_definitions`; gcc then emits
+    minsd/maxsd instead of branching on the clamps of the segment kernel, which mispredict on
+    varied inputs: Solo12 distances 1.32 → 0.88 µs per call over random configurations with
+    gcc 12), and a few consecutive outputs are interleaved (:func:`_interleave`).
     """
     n_in, n_out = f.n_in(), f.n_out()
     params = [f"const {real} *x{i}" for i in range(n_in)] + [f"{real} *y{i}" for i in range(n_out)]
@@ -471,17 +584,20 @@ def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math, fast_tan
             name = f"w{outs[0]}"
             ops.text[outs[0]], ops.uses[outs[0]] = name, frozenset([name])
             stmts.append((name, rhs, uses))
-    # liveness: keep what an output needs. The order stays CasADi's depth-first one: measured
-    # faster than ASAP/ALAP level orders, which interleave the pairs but spill (Solo12: 0.80 vs 1.8 µs)
+    # liveness: keep what an output needs. The order is CasADi's depth-first one with a few
+    # consecutive outputs interleaved (_interleave): full ASAP/ALAP level orders interleave all the
+    # pairs but spill (Solo12: 1.8 µs against 0.80 µs depth-first)
     live: set[str] = set()
-    kept: list[tuple[str | None, str]] = []
+    kept: list[_Stmt] = []
     for target, rhs, uses in reversed(stmts):
         if target is None or target in live:
             live |= uses
-            kept.append((target, rhs))
+            kept.append((target, rhs, uses))
     kept.reverse()
-    body = [f"  {t if t is not None else ''}{' = ' if t is not None else ''}{rhs};" for t, rhs in kept]
-    work_vars = [t for t, _ in kept if t is not None]
+    kept = _interleave(kept)
+    body = [f"  {t if t is not None else ''}{' = ' if t is not None else ''}{rhs};" for t, rhs, _ in kept]
+    work_vars = [t for t, _, _ in kept if t is not None]
+    opaque_lines, opaque_vars = _opaque_definitions(f, ops, live)
     used_inputs = sorted(
         {(int(v[1:].split("_")[0]), int(v.split("_")[1])) for v in live if v.startswith("u")}
     )
@@ -490,11 +606,11 @@ def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math, fast_tan
     if in_vars:
         lines += _wrap(in_vars, f"  {real} ")
         lines[-1] += ";"
-    if work_vars:
-        lines += _wrap(work_vars, f"  {real} ")
+    if work_vars or opaque_vars:
+        lines += _wrap(opaque_vars + work_vars, f"  {real} ")
         lines[-1] += ";"
     runs = [_zero_runs(spec.outputs[i].size, set(positions[i])) for i in range(n_out)]
-    if any(stop - start > 4 for r in runs for start, stop in r):
+    if any(stop - start > _ZERO_UNROLL for r in runs for start, stop in r):
         lines.append("  int k;")
     used_args = {i for i, _ in used_inputs}
     for i in range(n_in):
@@ -502,9 +618,10 @@ def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math, fast_tan
             lines.append(f"  (void)x{i};")
     # read every input first: outputs may then alias inputs
     lines += [f"  u{i}_{j} = x{i}[{j}];" for i, j in used_inputs]
+    lines += opaque_lines
     for i in range(n_out):
         for start, stop in runs[i]:
-            if stop - start <= 4:
+            if stop - start <= _ZERO_UNROLL:
                 lines += [f"  y{i}[{j}] = 0;" for j in range(start, stop)]
             else:
                 lines.append(f"  for (k = {start}; k < {stop}; ++k) y{i}[k] = 0;")
