@@ -331,7 +331,7 @@ def test_min_max_against_constants_exact(precision, tmp_path):
     of the C expressions with the literal, signed zeros included."""
     lib = generate_c("minmax", _min_max_function(), ["p"], 2, tmp_path, precision)
     src = lib.code.c_path.read_text()
-    body = src[src.index("static void hc_eval_minmax"):]
+    body = src[src.index("static void HCi_eval_minmax"):]
     body = body[:body.index("\n}\n")]
     assert "o0 = u0_0 - u0_0;" in body and re.search(r"o\d = o0 \+ 1\.0f?;", body)
     assert not re.search(r"[<>] \(?-?\d", body)  # no literal bound left in a min/max

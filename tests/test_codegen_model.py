@@ -148,11 +148,11 @@ def test_generated_code_has_no_wasted_work(solo_model, solo_lib):
     """One sqrt per capsule pair, one sin and one cos per joint (shared by kinematics and the
     mirrored networks), no division by a constant, no libm tanh."""
     c = solo_lib.code.c_path.read_text()
-    body = c[c.index("static void hc_eval_distances"):]
+    body = c[c.index("static void HCi_eval_distances"):]
     body = body[: body.index("\n}\n")]
-    assert body.count("HC_SQRT(") == 20
-    assert body.count("HC_SIN(") == 12 and body.count("HC_COS(") == 12
-    assert body.count("hc_tanh(") == 4 * 8 and "HC_TANH(" not in body
+    assert body.count("HCi_SQRT(") == 20
+    assert body.count("HCi_SIN(") == 12 and body.count("HCi_COS(") == 12
+    assert body.count("HCi_tanh(") == 4 * 8 and "HCi_TANH(" not in body
     assert not re.search(r"/ \(?[-0-9.]", body)
     spec = solo_lib.code.function("distances")
     assert spec.output_nnz[1] < 24 * 12 / 2  # structurally sparse Jacobian
@@ -311,7 +311,12 @@ b = "HR_UPPER_LEG"
 
 @pytest.fixture(scope="module")
 def degenerate_model(solo12):
-    return build_capsule_model(parse_config(tomllib.loads(DEGENERATE_TOML)), solo12)
+    """Assembled without the config's robot checks: FR_UPPER_LEG:FR_LOWER_LEG (the SRDF's Adjacent
+    knee, refused in a config) is kept on purpose to exercise the shared-joint columns."""
+    from hybrid_collision.capsules.bodies import body_capsules
+
+    config = parse_config(tomllib.loads(DEGENERATE_TOML))
+    return assemble_model(config, solo12, body_capsules(solo12, config), [])
 
 
 @pytest.fixture(scope="module")

@@ -266,12 +266,18 @@ def cmd_codegen(args) -> int:
             "nq": model.nq, "n_pairs": len(model.pair_names)}
     if args.compile:
         info["library"] = str(result.library_path) if hasattr(result, "library_path") else None
+    else:
+        info["syntax_checked"] = bool(code.info.get("hybrid_model", {}).get("syntax_checked"))
     if args.json:
         _print_json(info)
     else:
         print(f"wrote {info['c']} and {info['h']} (prefix {info['prefix']}, {args.precision})")
         if args.compile:
             print(f"compiled {info['library']}")
+        elif info["syntax_checked"]:
+            print("checked that they compile (strict C89 flags)")
+        else:
+            print("no C compiler found: the files were not compile-checked")
     return 0
 
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from hybrid_collision.codegen.naming import c_identifier, c_prefix, c_string
 from hybrid_collision.errors import ConfigError
+from hybrid_collision.files import atomic_write_text
 
 #: Version of the generated API and of the JSON sidecar describing it.
 FORMAT_VERSION = 1
@@ -162,12 +163,12 @@ class _Math:
     def fn(self, cname: str, *args: str) -> str:
         self.used.add(cname)
         self.needs_math_h = True
-        return f"HC_{cname.upper()}({', '.join(args)})"
+        return f"HCi_{cname.upper()}({', '.join(args)})"
 
     def helper(self, hname: str, *args: str) -> str:
         self.used.add(hname)
         self.needs_math_h = True
-        return f"hc_{hname}({', '.join(args)})"
+        return f"HCi_{hname}({', '.join(args)})"
 
     def expr(self, op: int, a: str, b: str | None) -> str:
         one, zero = self.literal(1.0), self.literal(0.0)
@@ -223,36 +224,36 @@ class _Math:
         simple = sorted(n for n in self.used if n in _MATH_FUNCS)
         if simple:
             if self.real == "double":
-                lines += [f"#define HC_{n.upper()} {n}" for n in simple]
+                lines += [f"#define HCi_{n.upper()} {n}" for n in simple]
             else:
                 lines.append("#if defined(__STDC_VERSION__) && __STDC_VERSION__ >= 199901L")
-                lines += [f"#define HC_{n.upper()} {n}f" for n in simple]
+                lines += [f"#define HCi_{n.upper()} {n}f" for n in simple]
                 lines.append("#else")
                 for n in simple:
                     args = "x, y" if n in ("pow", "fmod", "atan2") else "x"
-                    lines.append(f"#define HC_{n.upper()}({args}) ((float){n}({args}))")
+                    lines.append(f"#define HCi_{n.upper()}({args}) ((float){n}({args}))")
                 lines.append("#endif")
         r = self.real
         if any(n in self.used for n in ("log1p", "atanh", "asinh", "acosh", "expm1", "hypot")):
-            lines.append(f"#define HC_D_LOG(x) (({r})log(x))")
-            lines.append(f"#define HC_D_EXP(x) (({r})exp(x))")
-            lines.append(f"#define HC_D_SQRT(x) (({r})sqrt(x))")
+            lines.append(f"#define HCi_D_LOG(x) (({r})log(x))")
+            lines.append(f"#define HCi_D_EXP(x) (({r})exp(x))")
+            lines.append(f"#define HCi_D_SQRT(x) (({r})sqrt(x))")
         bodies = {
             # Goldberg / Kahan: accurate for small |x| without C99's log1p / expm1.
-            "log1p": f"static {r} hc_log1p({r} x)\n{{\n  {r} u = 1 + x;\n"
-                     f"  return (u == 1) ? x : HC_D_LOG(u) * x / (u - 1);\n}}",
-            "expm1": f"static {r} hc_expm1({r} x)\n{{\n  {r} u = HC_D_EXP(x);\n"
+            "log1p": f"static {r} HCi_log1p({r} x)\n{{\n  {r} u = 1 + x;\n"
+                     f"  return (u == 1) ? x : HCi_D_LOG(u) * x / (u - 1);\n}}",
+            "expm1": f"static {r} HCi_expm1({r} x)\n{{\n  {r} u = HCi_D_EXP(x);\n"
                      f"  if (u == 1) return x;\n  if (u - 1 == -1) return -1;\n"
-                     f"  return (u - 1) * x / HC_D_LOG(u);\n}}",
-            "asinh": f"static {r} hc_asinh({r} x)\n{{\n  {r} a = (x < 0) ? -x : x;\n"
-                     f"  {r} y = HC_D_LOG(a + HC_D_SQRT(a * a + 1));\n  return (x < 0) ? -y : y;\n}}",
-            "acosh": f"static {r} hc_acosh({r} x)\n{{\n  return HC_D_LOG(x + HC_D_SQRT(x * x - 1));\n}}",
-            "atanh": f"static {r} hc_atanh({r} x)\n{{\n  return {self.literal(0.5)} * HC_D_LOG((1 + x) / (1 - x));\n}}",
-            "hypot": f"static {r} hc_hypot({r} x, {r} y)\n{{\n  return HC_D_SQRT(x * x + y * y);\n}}",
-            "copysign": f"static {r} hc_copysign({r} x, {r} y)\n{{\n  {r} a = (x < 0) ? -x : x;\n"
+                     f"  return (u - 1) * x / HCi_D_LOG(u);\n}}",
+            "asinh": f"static {r} HCi_asinh({r} x)\n{{\n  {r} a = (x < 0) ? -x : x;\n"
+                     f"  {r} y = HCi_D_LOG(a + HCi_D_SQRT(a * a + 1));\n  return (x < 0) ? -y : y;\n}}",
+            "acosh": f"static {r} HCi_acosh({r} x)\n{{\n  return HCi_D_LOG(x + HCi_D_SQRT(x * x - 1));\n}}",
+            "atanh": f"static {r} HCi_atanh({r} x)\n{{\n  return {self.literal(0.5)} * HCi_D_LOG((1 + x) / (1 - x));\n}}",
+            "hypot": f"static {r} HCi_hypot({r} x, {r} y)\n{{\n  return HCi_D_SQRT(x * x + y * y);\n}}",
+            "copysign": f"static {r} HCi_copysign({r} x, {r} y)\n{{\n  {r} a = (x < 0) ? -x : x;\n"
                         f"  return (y < 0) ? -a : a;\n}}",
             # exp(2x) overflows to inf for large x: 2 / inf = 0, so the result saturates at 1
-            "tanh_exp": f"static {r} hc_tanh({r} x)\n{{\n  return 1 - 2 / (HC_EXP(x + x) + 1);\n}}",
+            "tanh_exp": f"static {r} HCi_tanh({r} x)\n{{\n  return 1 - 2 / (HCi_EXP(x + x) + 1);\n}}",
         }
         for n in sorted(self.used):
             if n in bodies:
@@ -295,7 +296,7 @@ def _as_sx_function(name: str, f: ca.Function, cse: bool) -> ca.Function:
 def _arg_names(names: Sequence[str], default: str, taken: set[str]) -> list[str]:
     out = []
     for k, n in enumerate(names):
-        ok = n.isidentifier() and n.isascii() and n.lower() not in taken and not n.startswith("hc_")
+        ok = n.isidentifier() and n.isascii() and n.lower() not in taken and not n.startswith("HCi_")
         ok = ok and n not in ("n", "k", "i", "bad") and n not in _C_KW and n[0] != "_"
         c = n if ok else f"{default}{k}"
         taken.add(c.lower())
@@ -470,7 +471,7 @@ def _translate(f: ca.Function, k: int, ops: _Operands, real: str, fast_tanh: boo
         m.used.add("tanh_exp")
         m.used.add("exp")
         m.needs_math_h = True
-        return f"hc_tanh({a})", uses
+        return f"HCi_tanh({a})", uses
     return m.expr(op, a, b), uses
 
 
@@ -525,7 +526,7 @@ def _opaque_definitions(f: ca.Function, ops: _Operands, live: set[str]) -> tuple
     """Statements defining the live opaque constants ``o<k>`` (and the variables they need).
 
     ``o0 = u - u`` is +0 for the finite input element ``u`` (every input is checked finite before
-    ``hc_eval_*`` runs) and, without -ffinite-math-only (which the generated file refuses), no
+    ``HCi_eval_*`` runs) and, without -ffinite-math-only (which the generated file refuses), no
     compiler may fold ``u - u``; ``o<k> = o0 + c`` is then exactly ``c`` (``c`` is never -0), so
     the values are those of the literals. Adds the input element read to ``live`` when no
     live value reads one (not possible in practice: a min/max of constants is folded by CasADi).
@@ -548,7 +549,7 @@ def _opaque_definitions(f: ca.Function, ops: _Operands, live: set[str]) -> tuple
 
 
 def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math, fast_tanh: bool = True) -> list[str]:
-    """The static straight-line function ``hc_eval_<name>`` from the SX algorithm.
+    """The static straight-line function ``HCi_eval_<name>`` from the SX algorithm.
 
     ``f`` must be built with ``live_variables=False`` (every instruction its own work index),
     so each value is one C variable assigned once. Constants are inlined, divisions by a
@@ -601,7 +602,7 @@ def _emit_eval(f: ca.Function, spec: FunctionSpec, real: str, m: _Math, fast_tan
     used_inputs = sorted(
         {(int(v[1:].split("_")[0]), int(v.split("_")[1])) for v in live if v.startswith("u")}
     )
-    lines = [f"static void hc_eval_{spec.name}({', '.join(params)})", "{"]
+    lines = [f"static void HCi_eval_{spec.name}({', '.join(params)})", "{"]
     in_vars = [f"u{i}_{j}" for i, j in used_inputs]
     if in_vars:
         lines += _wrap(in_vars, f"  {real} ")
@@ -651,18 +652,18 @@ def _emit_wrappers(prefix: str, spec: FunctionSpec, real: str, c_real: str, size
     ins = [a.name for a in spec.inputs]
     outs = [a.name for a in spec.outputs]
     params = [f"const {real} *{n}" for n in ins] + [f"{real} *{n}" for n in outs]
-    lines = [f"static int hc_call_{spec.name}({', '.join(params)})", "{"]
+    lines = [f"static int HCi_call_{spec.name}({', '.join(params)})", "{"]
     for i, a in enumerate(spec.inputs):
-        lines.append(f"  if (!hc_all_finite({a.name}, {a.size})) {{")
-        lines += [f"    hc_zero({o.name}, {o.size});" for o in spec.outputs]
+        lines.append(f"  if (!HCi_all_finite({a.name}, {a.size})) {{")
+        lines += [f"    HCi_zero({o.name}, {o.size});" for o in spec.outputs]
         lines += [f"    return {i + 1};", "  }"]
-    lines += [f"  hc_eval_{spec.name}({', '.join(ins + outs)});", "  return 0;", "}", ""]
+    lines += [f"  HCi_eval_{spec.name}({', '.join(ins + outs)});", "  return 0;", "}", ""]
     lines += [_signature(prefix, spec, c_real, sizes), "{",
-              f"  return hc_call_{spec.name}({', '.join(ins + outs)});", "}", ""]
+              f"  return HCi_call_{spec.name}({', '.join(ins + outs)});", "}", ""]
     strided = [f"{a.name} + (long)k * {a.size}" for a in spec.inputs + spec.outputs]
     lines += [_batch_signature(prefix, spec, c_real), "{", "  int k, bad = 0;",
               "  for (k = 0; k < n; ++k) {",
-              f"    if (hc_call_{spec.name}({', '.join(strided)}) != 0) ++bad;",
+              f"    if (HCi_call_{spec.name}({', '.join(strided)}) != 0) ++bad;",
               "  }", "  return bad;", "}"]
     return lines
 
@@ -791,10 +792,10 @@ def emit_c(
         body += [f"  {c_string(joint_names[-1], 'joint name')}", "};", ""]
     body += [
         "/* 1 if every x[k] is finite: x - x is 0 for finite x, NaN for inf and NaN. */",
-        f"static int hc_all_finite(const {real} *x, int n)",
+        f"static int HCi_all_finite(const {real} *x, int n)",
         "{", "  int k;", "  for (k = 0; k < n; ++k) {",
         "    if (!(x[k] - x[k] == 0)) return 0;", "  }", "  return 1;", "}", "",
-        f"static void hc_zero({real} *y, int n)",
+        f"static void HCi_zero({real} *y, int n)",
         "{", "  int k;", "  for (k = 0; k < n; ++k) y[k] = 0;", "}", "",
     ]
     for s, ev in zip(specs, evals):
@@ -808,15 +809,15 @@ def emit_c(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     c_path, h_path, meta_path = out_dir / f"{prefix}.c", out_dir / f"{prefix}.h", out_dir / f"{prefix}.json"
-    h_path.write_text(header, encoding="ascii")
-    c_path.write_text(source, encoding="ascii")
+    atomic_write_text(h_path, header)
+    atomic_write_text(c_path, source)
     digest = hashlib.sha256((header + source).encode("ascii")).hexdigest()
     gen = GeneratedCode(
         name=str(name), prefix=prefix, precision=precision, nq=nq, pair_names=tuple(pair_names),
         functions=tuple(specs), c_path=c_path, h_path=h_path, meta_path=meta_path, source_sha256=digest,
         info=json.loads(json.dumps(dict(info or {}), allow_nan=False)),
     )
-    meta_path.write_text(json.dumps(gen.to_json(), indent=1), encoding="utf-8")
+    atomic_write_text(meta_path, json.dumps(gen.to_json(), indent=1))
     return gen
 
 

@@ -18,11 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid_collision.codegen.build import OPT_FLAGS, compile_c
+from hybrid_collision.codegen.build import OPT_FLAGS, CompileError, check_strict, compile_c, find_compiler
 from hybrid_collision.codegen.emit import PRECISIONS, GeneratedCode, emit_c
 from hybrid_collision.codegen.loader import CompiledModel
 from hybrid_collision.codegen.model_function import ModelFunctions, build_model_functions
 from hybrid_collision.errors import ConfigError, InputError, ModelFileError
+from hybrid_collision.files import atomic_write_text
 from hybrid_collision.result import CollisionResult
 from hybrid_collision.validation import as_finite_array, checked_out
 
@@ -174,7 +175,7 @@ def _command(build) -> list[str]:
 
 
 def _write_description(code: GeneratedCode) -> None:
-    code.meta_path.write_text(json.dumps(code.to_json(), indent=1), encoding="utf-8")
+    atomic_write_text(code.meta_path, json.dumps(code.to_json(), indent=1))
 
 
 def generate_c(
@@ -211,6 +212,14 @@ def generate_c(
     )
     info["emit_seconds"] = time.perf_counter() - start
     if not compile:
+        # still prove the files compile (strict flags, no object written) where a compiler exists
+        try:
+            compiler = find_compiler(cc)
+        except CompileError:
+            info["syntax_checked"] = False
+        else:
+            check_strict(code.c_path, cc=compiler)
+            info["syntax_checked"] = True
         code = dataclasses.replace(code, info={MODEL_INFO_KEY: info})
         _write_description(code)
         return code

@@ -26,13 +26,23 @@ _C_KEYWORDS = frozenset(
 
 _IDENT = re.compile(r"^[a-z][a-z0-9_]*$")
 
+#: Standard C (C89–C23) and common POSIX headers: a prefix equal to one of them would write a
+#: ``<prefix>.h`` that shadows the system header under ``-I`` (``math.h`` hiding <math.h>).
+_SYSTEM_HEADERS = frozenset(
+    "assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal stdalign "
+    "stdarg stdatomic stdbit stdbool stdckdint stddef stdint stdio stdlib stdnoreturn string tgmath "
+    "threads time uchar wchar wctype unistd fcntl pthread dlfcn sched strings alloca malloc memory "
+    "endian features".split()
+)
+
 
 def c_prefix(name: str, max_len: int = 32) -> str:
     """Sanitise a model name to a lower-case C identifier prefix (``[a-z][a-z0-9_]*``).
 
     Runs of other characters become one ``_``; a name that starts with a digit, is empty or starts
-    like an identifier the C library reserves gets ``hc_`` in front; names longer than
-    ``max_len`` are cut and tagged with 8 hex digits of their SHA-1 so distinct long names stay
+    like an identifier the C library reserves gets ``hc_`` in front; a name equal to a system
+    header's (``math``, ``time``, ...) gets ``_model`` behind, so ``<prefix>.h`` shadows no header;
+    names longer than ``max_len`` are cut and tagged with 8 hex digits of their SHA-1 so distinct long names stay
     distinct.
     """
     if not isinstance(name, str):
@@ -42,6 +52,8 @@ def c_prefix(name: str, max_len: int = 32) -> str:
     if not s or not s[0].isalpha() or _RESERVED_STARTS.match(s):
         s = "hc_" + s if s else "hc_model"
     s = s.rstrip("_")
+    if s in _SYSTEM_HEADERS:
+        s += "_model"
     if len(s) > max_len:
         tag = hashlib.sha1(name.encode("utf-8")).hexdigest()[:8]
         s = s[: max_len - 9].rstrip("_") + "_" + tag
