@@ -103,7 +103,9 @@ def test_builtin_configs(solo12, solo12_config):
     assert "base_link:FL_UPPER_LEG" in solo12_config.pair_names
     validate_against_robot(solo12_config, solo12)
     pair = solo12_config.joint_space_pair("base_link:FL_UPPER_LEG")
-    assert pair.joints == ("FL_HAA", "FL_HFE") and pair.box[0] == (-math.pi, math.pi)
+    assert pair.joints == ("FL_HAA", "FL_HFE") and pair.box is None  # from the limits: ±10 rad → [−π, π), periodic
+    built = hc.learning.pair_from_config(solo12, pair)
+    assert built.box[0].tolist() == [-math.pi, math.pi] and built.periodic.all() and built.notes == []
     assert solo12_config.capsule_pairs[0].gains == hc.config.Gains(0.05, 60.0, 0.0)
     assert pair.gains == hc.config.Gains(0.2, 20.0, 0.0)
 

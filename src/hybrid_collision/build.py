@@ -67,7 +67,9 @@ def build_model(
     colliding configurations the approximator predicts free (slower, smaller lost range); without
     it the offset rests on the sampled points and the tangent margin alone.
     ``datasets`` may hold already-sampled datasets by pair name (they are not re-sampled);
-    the sampled and trained results per pair are recorded in ``model.info``.
+    the sampled and trained results per pair are recorded in ``model.info``, with the defaults
+    taken from the joint limits (``info["pairs"][name]["defaults"]``). The config is checked
+    against the robot (:func:`validate_against_robot`) before anything is fitted or sampled.
     """
     import time
 
@@ -77,7 +79,7 @@ def build_model(
     if not isinstance(config, CollisionConfig):
         config = load_config(config)
     robot = config.robot.load()
-    validate_against_robot(config, robot)
+    defaults = validate_against_robot(config, robot)
     start = time.perf_counter()
     capsules = body_capsules(robot, config)
     _log(progress, f"capsules: {len(capsules)} bodies fitted ({time.perf_counter() - start:.1f} s)")
@@ -95,7 +97,7 @@ def build_model(
         trained[pair.name] = result.approximator
         summary = result.summary()
         summary.update(sample_seconds=t_sample, train_seconds=time.perf_counter() - t - t_sample,
-                       oracle_calls=dataset.meta.get("oracle_calls"))
+                       oracle_calls=dataset.meta.get("oracle_calls"), defaults=defaults[pair.name])
         info["pairs"][pair.name] = summary
         lost = result.metrics.lost_range_pct if result.metrics else float("nan")
         fn = result.metrics.false_negatives if result.metrics else -1
@@ -115,7 +117,7 @@ def build_model(
                                       seed=seed, calibration=source_settings)
         trained[pair.name] = result.approximator
         info["pairs"][pair.name] = {**result.summary(), "mirror_of": pair.mirror_of,
-                                    "sample_seconds": time.perf_counter() - t}
+                                    "sample_seconds": time.perf_counter() - t, "defaults": defaults[pair.name]}
         _log(progress, f"{pair.name}: mirror of {pair.mirror_of}, own offset {result.calibration.offset:.4f} rad")
     learned = []
     for pair in config.joint_space_pairs:

@@ -11,8 +11,6 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
-
 from hybrid_collision.errors import ConfigError
 from hybrid_collision.validation import is_finite_real
 
@@ -88,7 +86,7 @@ class JointSpacePairConfig:
     bodies_a: tuple[str, ...]
     bodies_b: tuple[str, ...]
     joints: tuple[str, ...]
-    box: tuple[tuple[float, float], ...]
+    box: tuple[tuple[float, float], ...] | None  # None: from the joint limits (jointspace.pair.default_box_side)
     q_rest: dict
     n_random: int
     n_surface: int
@@ -98,6 +96,8 @@ class JointSpacePairConfig:
     gains: Gains
     mirror_of: str | None = None
     mirror_signs: tuple[float, ...] = ()
+    #: Joints that move bodies A relative to B but are deliberately held at q_rest (not learned).
+    fixed_joints: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -160,10 +160,22 @@ def _vector(value, n: int, where: str) -> tuple[float, ...]:
     return tuple(float(x) for x in value)
 
 
+#: Why a negative gain is refused, per key.
+_NEGATIVE_GAIN = {
+    "d0": "the safety torque acts only where the distance is below d0, so a negative d0 switches the pair "
+          "off until the bodies already overlap",
+    "ke": "a negative stiffness pulls the bodies into collision",
+    "kv": "a negative damping accelerates the approach",
+}
+
+
 def _gains(table: dict, defaults: dict, where: str) -> Gains:
     values = {k: _get(table, k, float, where, default=v) for k, v in defaults.items()}
-    if values["ke"] < 0 or values["kv"] < 0:
-        raise ConfigError(f"{where}: ke and kv must be ≥ 0, got ke={values['ke']}, kv={values['kv']}")
+    default = "built-in" if where.startswith("[controller") else "[controller] table's"
+    for key, value in values.items():
+        if value < 0:
+            raise ConfigError(f"{where}.{key} must be ≥ 0, got {value}: {_NEGATIVE_GAIN[key]}; "
+                              f"give {key} ≥ 0 (or leave it out for the {default} default)")
     return Gains(**values)
 
 
@@ -203,7 +215,7 @@ def _capsule_pairs(items: list, defaults: Gains) -> tuple[CapsulePairConfig, ...
         b = _get(item, "b", str, where, required=True)
         if a == b:
             raise ConfigError(f"{where}: a body cannot collide with itself ({a!r})")
-        pairs.append(CapsulePairConfig(a, b, _gains(item, vars(defaults), where)))
+        pairs.append(CapsulePairConfig(a, b, _gains(item, vars(defaults), f"{where} ({a}:{b})")))
     return tuple(pairs)
 
 
@@ -227,14 +239,17 @@ def _explicit_capsules(table: dict) -> dict[str, ExplicitCapsule]:
 
 _JOINT_SPACE_KEYS = {
     "name", "bodies_a", "bodies_b", "joints", "box", "q_rest", "n_random", "n_surface", "grid",
-    "tolerance", "approximator", "d0", "ke", "kv", "mirror_of", "mirror_signs",
+    "tolerance", "approximator", "d0", "ke", "kv", "mirror_of", "mirror_signs", "fixed_joints",
 }
 
 
-def _names(item: dict, key: str, where: str) -> tuple[str, ...]:
-    value = _get(item, key, list, where, required=True)
-    if not value or not all(isinstance(v, str) for v in value):
+def _names(item: dict, key: str, where: str, required: bool = True) -> tuple[str, ...]:
+    value = _get(item, key, list, where, default=[], required=required)
+    if (required and not value) or not all(isinstance(v, str) for v in value):
         raise ConfigError(f"{where}.{key} must be a non-empty list of names, got {value!r}")
+    twice = sorted({v for v in value if value.count(v) > 1})
+    if twice:
+        raise ConfigError(f"{where}.{key} lists {', '.join(repr(v) for v in twice)} twice; list each once")
     return tuple(value)
 
 
@@ -251,17 +266,28 @@ def _joint_space_pairs(items: list, defaults: Gains) -> tuple[JointSpacePairConf
         if len(joints) not in (2, 3):
             raise ConfigError(f"{where}.joints must name 2 or 3 joints (the subspace qR), got {list(joints)}")
         name = _get(item, "name", str, where, default=f"{'+'.join(bodies_a)}:{'+'.join(bodies_b)}")
-        box_raw = _get(item, "box", list, where, default=[[-math.pi, math.pi]] * len(joints))
-        if len(box_raw) != len(joints):
-            raise ConfigError(f"{where}.box needs one [low, high] per joint ({len(joints)}), got {box_raw!r}")
-        box = tuple(_vector(b, 2, f"{where}.box[{j}]") for j, b in enumerate(box_raw))
-        for j, (lo, hi) in enumerate(box):
-            if not lo < hi:
-                raise ConfigError(f"{where}.box[{j}] must have low < high, got {[lo, hi]}")
+        where = f"{where} ({name!r})"
+        box_raw = _get(item, "box", list, where)
+        box = None
+        if box_raw is not None:
+            if len(box_raw) != len(joints):
+                raise ConfigError(f"{where}.box needs one [low, high] per joint ({len(joints)}), got {box_raw!r}")
+            box = tuple(_vector(b, 2, f"{where}.box[{j}]") for j, b in enumerate(box_raw))
+            for j, (lo, hi) in enumerate(box):
+                if not lo < hi:
+                    raise ConfigError(f"{where}.box[{j}] must have low < high, got {[lo, hi]}")
         q_rest = _get(item, "q_rest", dict, where, default={})
         for joint, value in q_rest.items():
             if not is_finite_real(value):
                 raise ConfigError(f"{where}.q_rest.{joint} must be a finite number, got {value!r}")
+            if joint in joints:
+                raise ConfigError(f"{where}.q_rest.{joint}: {joint!r} is one of the pair's joints, sampled over "
+                                  "its box, so a rest value would be ignored; remove it from q_rest")
+        fixed_joints = _names(item, "fixed_joints", where, required=False)
+        learned_and_fixed = [j for j in fixed_joints if j in joints]
+        if learned_and_fixed:
+            raise ConfigError(f"{where}: {', '.join(repr(j) for j in learned_and_fixed)} in both joints and "
+                              "fixed_joints; a joint is either learned (joints) or held at q_rest (fixed_joints)")
         approx_table = _get(item, "approximator", dict, where, default={})
         approx_table = dict(approx_table)
         method = approx_table.pop("method", "mlp")
@@ -302,6 +328,7 @@ def _joint_space_pairs(items: list, defaults: Gains) -> tuple[JointSpacePairConf
                 gains=_gains(item, vars(defaults), where),
                 mirror_of=mirror_of,
                 mirror_signs=tuple(float(s) for s in signs),
+                fixed_joints=fixed_joints,
             )
         )
     _check_mirrors(pairs)
@@ -328,6 +355,22 @@ def _check_mirrors(pairs: list[JointSpacePairConfig]) -> None:
         if len(source.joints) != len(p.joints):
             raise ConfigError(f"{where} {p.mirror_of!r} has {len(source.joints)} joints, this pair "
                               f"{len(p.joints)}; a mirror needs as many")
+
+
+def _check_unique_pairs(capsule_pairs, joint_pairs) -> None:
+    """No two pairs check the same bodies: neither A:B twice nor A:B and B:A (capsule or joint-space)."""
+    seen: dict[frozenset, tuple[str, tuple]] = {}
+    entries = [(f"capsule pair {p.name!r} ([[capsule_pairs]] #{i + 1})", (frozenset([p.body_a]), frozenset([p.body_b])))
+               for i, p in enumerate(capsule_pairs)]
+    entries += [(f"joint-space pair {p.name!r} ([[joint_space_pairs]] #{i + 1})",
+                 (frozenset(p.bodies_a), frozenset(p.bodies_b))) for i, p in enumerate(joint_pairs)]
+    for label, sides in entries:
+        key = frozenset(sides)
+        if key in seen:
+            first, first_sides = seen[key]
+            how = "twice" if first_sides == sides else "in both orders (A:B and B:A)"
+            raise ConfigError(f"{first} and {label} are the same pair of bodies, listed {how}; keep one of them")
+        seen[key] = (label, sides)
 
 
 def parse_config(data: dict, *, base: Path | None = None, path: str | None = None) -> CollisionConfig:
@@ -361,6 +404,7 @@ def parse_config(data: dict, *, base: Path | None = None, path: str | None = Non
         _get(data, "joint_space_pairs", list, "config", default=[]),
         _gains(joint_defaults, JOINT_SPACE_DEFAULTS, "[controller.joint_space]"),
     )
+    _check_unique_pairs(capsule_pairs, joint_pairs)
     names = [p.name for p in capsule_pairs] + [p.name for p in joint_pairs]
     duplicated = sorted({n for n in names if names.count(n) > 1})
     if duplicated:
@@ -407,9 +451,16 @@ def load_config(name_or_path) -> CollisionConfig:
     return parse_config(data, base=base, path=str(path) if base is not None else None)
 
 
-def validate_against_robot(config: CollisionConfig, robot) -> None:
-    """Check every body and joint named in the config exists on the robot (clear errors)."""
-    from hybrid_collision.errors import RobotError
+def validate_against_robot(config: CollisionConfig, robot) -> dict[str, list[str]]:
+    """Check the config against the robot before any sampling: every body and joint exists; no
+    capsule pair of two bodies on one joint; no pair the SRDF marks ``Adjacent``; every
+    joint-space pair learns every joint moving its bodies relative to each other (or lists it in
+    ``fixed_joints``) and no other; boxes and rest values within the joint limits.
+
+    Returns, per joint-space pair, the defaults taken from the joint limits (``JointSpacePair.notes``).
+    """
+    from hybrid_collision.errors import InputError, RobotError
+    from hybrid_collision.learning import pair_from_config
 
     def check_body(body: str, where: str) -> None:
         try:
@@ -417,21 +468,74 @@ def validate_against_robot(config: CollisionConfig, robot) -> None:
         except RobotError as exc:
             raise ConfigError(f"{where}: {exc}") from None
 
+    def check_adjacent(bodies_a, bodies_b, where: str) -> None:
+        for a in bodies_a:
+            for b in bodies_b:
+                entry = robot.adjacent_entry(a, b)
+                if entry is not None:
+                    fix = "the pair" if len(bodies_a) == len(bodies_b) == 1 else f"{a!r} or {b!r} from its group"
+                    via = "" if {a, b} == set(entry) else (f" ({a!r} and {b!r} are on their joints; a body is "
+                                                           "every mesh on its joint)")
+                    raise ConfigError(
+                        f"{where}: the robot's SRDF marks links {entry[0]!r} and {entry[1]!r} as Adjacent "
+                        f"(disable_collisions reason=\"Adjacent\"){via}: they touch by design, so the pair would "
+                        f"always count as colliding; remove {fix}"
+                    )
+
     for pair in config.capsule_pairs:
-        check_body(pair.body_a, f"capsule pair {pair.name!r}")
-        check_body(pair.body_b, f"capsule pair {pair.name!r}")
+        where = f"capsule pair {pair.name!r}"
+        check_body(pair.body_a, where)
+        check_body(pair.body_b, where)
+        joint = robot.body_joint(pair.body_a)
+        if joint == robot.body_joint(pair.body_b):
+            on = "the fixed base" if joint == 0 else f"joint {robot.model.names[joint]!r}"
+            raise ConfigError(
+                f"{where}: both bodies are rigidly attached to {on}, so they never move relative to each "
+                "other (zero Jacobian) and their capsules, fitted around every mesh on that joint, always "
+                "overlap; remove the pair"
+            )
+        check_adjacent([pair.body_a], [pair.body_b], where)
     for body in config.capsules:
         check_body(body, f"[capsules.{body}]")
+    notes: dict[str, list[str]] = {}
     for pair in config.joint_space_pairs:
+        where = f"joint-space pair {pair.name!r}"
         for body in pair.bodies_a + pair.bodies_b:
-            check_body(body, f"joint-space pair {pair.name!r}")
-        for joint in list(pair.joints) + list(pair.q_rest):
+            check_body(body, where)
+        for joint in list(pair.joints) + list(pair.q_rest) + list(pair.fixed_joints):
             try:
                 robot.joint_index(joint)
             except RobotError as exc:
-                raise ConfigError(f"joint-space pair {pair.name!r}: {exc}") from None
+                raise ConfigError(f"{where}: {exc}") from None
+        check_adjacent(pair.bodies_a, pair.bodies_b, where)
+        _check_pair_joints(pair, robot.joints_between(pair.bodies_a, pair.bodies_b), where)
+        try:
+            notes[pair.name] = pair_from_config(robot, pair).notes
+        except (InputError, RobotError) as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+    return notes
 
 
-def box_array(pair: JointSpacePairConfig) -> np.ndarray:
-    """The sampling box of a joint-space pair as a (k, 2) array."""
-    return np.array(pair.box, dtype=float)
+def _check_pair_joints(pair: JointSpacePairConfig, moving: list[str], where: str) -> None:
+    """``joints`` + ``fixed_joints`` are exactly the joints moving bodies A relative to B."""
+    missing = [j for j in moving if j not in pair.joints and j not in pair.fixed_joints]
+    if missing:
+        names = ", ".join(repr(j) for j in missing)
+        learned = [j for j in moving if j not in pair.fixed_joints]
+        add = (f"add {names} to joints" if len(learned) <= 3 else
+               f"{len(learned)} joints move these bodies, a pair learns at most 3: split the pair (fewer bodies "
+               "per group) or model it with capsule pairs")
+        raise ConfigError(
+            f"{where}: the placement of bodies_a relative to bodies_b also depends on {names} (on the kinematic "
+            f"path between them), missing from joints {list(pair.joints)}: collisions reached through "
+            f"{names} would be missed; {add}, or, to hold {names} still on purpose, list "
+            f"{'it' if len(missing) == 1 else 'them'} in fixed_joints = [...] (held at q_rest)"
+        )
+    for key, listed in (("joints", pair.joints), ("fixed_joints", pair.fixed_joints)):
+        unrelated = [j for j in listed if j not in moving]
+        if unrelated:
+            raise ConfigError(
+                f"{where}: {key} lists {', '.join(repr(j) for j in unrelated)}, which "
+                f"{'does' if len(unrelated) == 1 else 'do'} not move bodies_a relative to bodies_b (the joints "
+                f"that do: {', '.join(moving) or 'none'}); remove {'it' if len(unrelated) == 1 else 'them'} from {key}"
+            )

@@ -32,13 +32,11 @@ __all__ = ["dataset_oracle", "pair_from_config", "pair_oracle", "recalibrate_mir
 
 
 def pair_from_config(robot, cfg: JointSpacePairConfig) -> JointSpacePair:
-    """The :class:`JointSpacePair` described by a config entry."""
-    q_rest = np.zeros(robot.nq)
-    for joint, value in cfg.q_rest.items():
-        q_rest[robot.joint_index(joint)] = value
+    """The :class:`JointSpacePair` described by a config entry (its defaults: box and q_rest from
+    the joint limits)."""
     return JointSpacePair(
         robot, list(cfg.bodies_a), list(cfg.bodies_b), list(cfg.joints),
-        box=np.array(cfg.box), q_rest=q_rest, name=cfg.name,
+        box=None if cfg.box is None else np.array(cfg.box), q_rest=dict(cfg.q_rest), name=cfg.name,
     )
 
 

@@ -7,6 +7,8 @@ fixed-base model: ``q`` and ``v`` are the actuated joints in Pinocchio's joint o
 from __future__ import annotations
 
 import difflib
+import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,13 +38,18 @@ def _did_you_mean(name: str, choices) -> str:
 
 @dataclass
 class Robot:
-    """A fixed-base robot: Pinocchio model, collision geometry model (SRDF pairs applied)."""
+    """A fixed-base robot: Pinocchio model, collision geometry model (SRDF pairs applied).
+
+    ``adjacent_links``: the link pairs its SRDF disables with ``reason="Adjacent"`` (touching by
+    design); the SRDF's other entries ("Never", "Default") are sampled guesses and not kept.
+    """
 
     name: str
     model: pin.Model
     collision_model: pin.GeometryModel
     full_nq: int
     source: dict = field(default_factory=dict)
+    adjacent_links: tuple[tuple[str, str], ...] = ()
 
     @property
     def nq(self) -> int:
@@ -75,6 +82,44 @@ class Robot:
                 f"{_did_you_mean(joint, self.joint_names)} Known joints: {', '.join(self.joint_names)}"
             )
         return self.model.joints[self.model.getJointId(joint)].idx_q
+
+    def joint_kind(self, joint: str) -> str:
+        """``"revolute"`` or ``"prismatic"``."""
+        self.joint_index(joint)
+        return SUPPORTED_JOINTS[self.model.joints[self.model.getJointId(joint)].shortname()]
+
+    def joint_limits(self, joint: str) -> tuple[float, float] | None:
+        """The joint's position limits (lower, upper), or None when they say nothing (not finite,
+        or lower ≥ upper as a URDF limit without lower/upper gives)."""
+        i = self.joint_index(joint)
+        lower, upper = float(self.model.lowerPositionLimit[i]), float(self.model.upperPositionLimit[i])
+        if not (math.isfinite(lower) and math.isfinite(upper) and lower < upper):
+            return None
+        return lower, upper
+
+    def joints_between(self, bodies_a, bodies_b) -> list[str]:
+        """The joints the placement of any body of ``bodies_a`` relative to any body of ``bodies_b``
+        depends on (those on the kinematic-tree path between their joints), in joint order."""
+        def support(body: str) -> set[int]:
+            return set(self.model.supports[self.body_joint(body)]) - {0}
+
+        moving: set[int] = set()
+        for a in bodies_a:
+            for b in bodies_b:
+                moving |= support(a) ^ support(b)
+        return [self.model.names[j] for j in sorted(moving)]
+
+    def adjacent_entry(self, body_a: str, body_b: str) -> tuple[str, str] | None:
+        """The SRDF ``Adjacent`` link pair joining a link on ``body_a``'s joint to one on
+        ``body_b``'s joint, or None."""
+        joints = {self.body_joint(body_a), self.body_joint(body_b)}
+        if len(joints) == 1:
+            return None
+        for link1, link2 in self.adjacent_links:
+            if all(self.model.existFrame(link) for link in (link1, link2)):
+                if {self.body_joint(link1), self.body_joint(link2)} == joints:
+                    return link1, link2
+        return None
 
     def body_names(self) -> list[str]:
         """Link (body) frame names that carry at least one collision geometry."""
@@ -195,21 +240,35 @@ def _fixed_base(model: pin.Model, geom: pin.GeometryModel, name: str) -> tuple[p
     return reduced, reduced_geom
 
 
-def _from_example_robot_data(name: str) -> tuple[pin.Model, pin.GeometryModel, dict]:
+def srdf_adjacent_links(srdf) -> tuple[tuple[str, str], ...]:
+    """The ``disable_collisions`` entries of an SRDF file with ``reason="Adjacent"``."""
+    try:
+        root = ET.parse(str(srdf)).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise RobotError(f"could not read SRDF {str(srdf)!r}: {exc}") from None
+    return tuple(
+        (e.get("link1", ""), e.get("link2", ""))
+        for e in root.iter("disable_collisions")
+        if e.get("reason") == "Adjacent"
+    )
+
+
+def _from_example_robot_data(name: str) -> tuple[pin.Model, pin.GeometryModel, dict, str | None]:
     import example_robot_data as erd
 
     try:
-        wrapper = erd.load(name)
+        loaded = erd.robots_loader.loader(name)
     except ValueError as exc:
         known = list(getattr(erd.robots_loader, "ROBOTS", {}).keys())
         raise RobotError(
             f"unknown robot {name!r}.{_did_you_mean(name, known)} Use an example-robot-data name "
             f"(e.g. solo12, talos, panda, ur5) or load_robot(urdf=..., srdf=...). ({exc})"
         ) from None
-    return wrapper.model, wrapper.collision_model, {"example_robot_data": name}
+    srdf = loaded.srdf_path if loaded.srdf_path and Path(loaded.srdf_path).is_file() else None
+    return loaded.robot.model, loaded.robot.collision_model, {"example_robot_data": name}, srdf
 
 
-def _from_urdf(urdf, srdf, package_dirs) -> tuple[pin.Model, pin.GeometryModel, dict]:
+def _from_urdf(urdf, srdf, package_dirs) -> tuple[pin.Model, pin.GeometryModel, dict, str | None]:
     urdf = Path(urdf)
     if not urdf.is_file():
         raise RobotError(f"URDF file not found: {str(urdf)!r}; check the path")
@@ -235,7 +294,7 @@ def _from_urdf(urdf, srdf, package_dirs) -> tuple[pin.Model, pin.GeometryModel, 
         except (RuntimeError, ValueError) as exc:
             raise RobotError(f"could not read SRDF {str(srdf)!r}: {exc}") from None
         source["srdf"] = str(srdf)
-    return model, geom, source
+    return model, geom, source, None if srdf is None else str(srdf)
 
 
 def load_robot(name: str | None = None, *, urdf=None, srdf=None, package_dirs=None) -> Robot:
@@ -246,12 +305,14 @@ def load_robot(name: str | None = None, *, urdf=None, srdf=None, package_dirs=No
     if (name is None) == (urdf is None):
         raise RobotError("give either a robot name (e.g. 'solo12') or urdf=PATH, not both or neither")
     if name is not None:
-        model, geom, source = _from_example_robot_data(name)
+        model, geom, source, srdf_path = _from_example_robot_data(name)
         label = name
     else:
-        model, geom, source = _from_urdf(urdf, srdf, package_dirs)
+        model, geom, source, srdf_path = _from_urdf(urdf, srdf, package_dirs)
         label = Path(urdf).stem
     full_nq = model.nq
     fixed, fixed_geom = _fixed_base(model, geom, label)
     _check_joints(fixed, label)
-    return Robot(name=label, model=fixed, collision_model=fixed_geom, full_nq=full_nq, source=source)
+    adjacent = srdf_adjacent_links(srdf_path) if srdf_path is not None else ()
+    return Robot(name=label, model=fixed, collision_model=fixed_geom, full_nq=full_nq, source=source,
+                 adjacent_links=adjacent)

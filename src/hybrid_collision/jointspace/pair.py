@@ -14,6 +14,43 @@ from hybrid_collision.validation import as_finite_array
 
 #: A box side within this of 2π (rad) makes a revolute joint periodic; it is then set to exactly 2π.
 PERIOD_TOLERANCE = 1e-6
+#: A box end or rest value within this of a joint limit (rad or m) counts as within the limits.
+LIMIT_TOLERANCE = 1e-6
+
+
+def reaches_every_angle(robot: Robot, joint: str) -> bool:
+    """A revolute joint whose limits span 2π or more, or say nothing: every angle is reachable."""
+    if robot.joint_kind(joint) != "revolute":
+        return False
+    limits = robot.joint_limits(joint)
+    return limits is None or limits[1] - limits[0] >= TWO_PI - PERIOD_TOLERANCE
+
+
+def default_box_side(robot: Robot, joint: str) -> tuple[float, float]:
+    """A joint's default sampling range: [−π, π] (periodic) if it reaches every angle, else its limits."""
+    if reaches_every_angle(robot, joint):
+        return -math.pi, math.pi
+    limits = robot.joint_limits(joint)
+    if limits is None:
+        raise InputError(f"joint {joint!r} is prismatic without usable limits (finite, lower < upper) in the "
+                         "URDF; give its box row [low, high] (m)")
+    return limits
+
+
+def _outside_limits(robot: Robot, joint: str, low: float, high: float) -> tuple[float, float] | None:
+    """The joint's limits if [low, high] leaves them (a joint reaching every angle never does), else None."""
+    limits = robot.joint_limits(joint)
+    if limits is None or reaches_every_angle(robot, joint):
+        return None
+    if low < limits[0] - LIMIT_TOLERANCE or high > limits[1] + LIMIT_TOLERANCE:
+        return limits
+    return None
+
+
+def default_rest(robot: Robot, joint: str) -> float:
+    """A joint's default rest value: 0, or its nearest limit when 0 is outside its limits."""
+    limits = _outside_limits(robot, joint, 0.0, 0.0)
+    return 0.0 if limits is None else float(np.clip(0.0, *limits))
 
 
 def _names(value, what: str) -> list[str]:
@@ -36,10 +73,13 @@ class JointSpacePair:
 
     ``bodies_a``/``bodies_b``: link names; a body is every collision geometry on its joint
     (``robot.body_geometry_ids``), a group is the union. ``joints``: the 2 or 3 joints of qR.
-    ``box``: (k, 2) sampling ranges, default [-π, π) for each joint; a revolute joint whose
-    range spans 2π is *periodic* (angles wrap). ``q_rest``: the actuated configuration used for
-    every other joint: an (nq,) array (a full floating-base q is accepted too) or a dict
-    {joint name: value} with zeros elsewhere; default zeros.
+    ``box``: (k, 2) sampling ranges within the joint limits; by default each joint's limits, or
+    [-π, π) for a revolute joint reaching every angle (:func:`default_box_side`); a revolute
+    joint whose range spans 2π is *periodic* (angles wrap). ``q_rest``: the actuated
+    configuration used for every other joint, within the limits: an (nq,) array (a full
+    floating-base q is accepted too) or a dict {joint name: value} (not a joint of ``joints``),
+    :func:`default_rest` elsewhere; default all :func:`default_rest`. ``notes`` names the
+    defaults that are not 0 or [-π, π).
     """
 
     robot: Robot
@@ -53,6 +93,7 @@ class JointSpacePair:
     periodic: np.ndarray = field(init=False, repr=False)
     geometry_ids_a: list[int] = field(init=False, repr=False)
     geometry_ids_b: list[int] = field(init=False, repr=False)
+    notes: list[str] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         robot = self.robot
@@ -68,11 +109,13 @@ class JointSpacePair:
                 "use a capsule pair for other cases"
             )
         self.joint_indices = np.array([robot.joint_index(j) for j in self.joints], dtype=int)
-        kinds = [robot.model.joints[robot.model.getJointId(j)].shortname() for j in self.joints]
-        revolute = np.array([not kind.startswith("JointModelP") for kind in kinds])
+        revolute = np.array([robot.joint_kind(j) == "revolute" for j in self.joints])
+        self.notes = []
 
         if self.box is None:
-            box = np.tile([-math.pi, math.pi], (k, 1))
+            box = np.array([default_box_side(robot, j) for j in self.joints], dtype=float)
+            self.notes += [f"box of {j}: its limits [{lo:.6g}, {hi:.6g}]"
+                           for j, (lo, hi) in zip(self.joints, box) if (lo, hi) != (-math.pi, math.pi)]
         else:
             box = as_finite_array(self.box, "box")
             if box.shape != (k, 2):
@@ -89,24 +132,43 @@ class JointSpacePair:
                     f"box row {j} ({self.joints[j]}) spans {span[j]:.6g} rad > 2π; a revolute joint "
                     "repeats after 2π, give a range of at most 2π"
                 )
+            limits = _outside_limits(robot, self.joints[j], box[j, 0], box[j, 1])
+            if limits is not None:
+                raise InputError(
+                    f"box row {j} ({self.joints[j]}) {box[j].tolist()} goes outside the joint's limits "
+                    f"[{limits[0]:.6g}, {limits[1]:.6g}]: those configurations are unreachable; sample within "
+                    "the limits (leave the box out to use them)"
+                )
         self.periodic = revolute & (np.abs(span - TWO_PI) <= PERIOD_TOLERANCE)
         box[self.periodic, 1] = box[self.periodic, 0] + TWO_PI
         self.box = box
 
-        if self.q_rest is None:
-            self.q_rest = np.zeros(robot.nq)
-        elif isinstance(self.q_rest, dict):
+        if self.q_rest is None or isinstance(self.q_rest, dict):
+            given = dict(self.q_rest or {})
             q = np.zeros(robot.nq)
-            for joint, value in self.q_rest.items():
+            for joint in robot.joint_names:
+                q[robot.joint_index(joint)] = default_rest(robot, joint)
+            for joint, value in given.items():
                 value = as_finite_array(value, f"q_rest[{joint!r}]")
                 if value.shape != ():
                     raise InputError(f"q_rest[{joint!r}] must be one number, got shape {value.shape}")
+                if joint in self.joints:
+                    raise InputError(f"q_rest[{joint!r}]: {joint!r} is a joint of the pair, sampled over its box "
+                                     "(its rest value would be ignored); remove it from q_rest")
                 q[robot.joint_index(joint)] = float(value)
+            self.notes += [f"q_rest of {j}: {q[robot.joint_index(j)]:.6g}, its nearest limit (0 is outside its limits)"
+                           for j in robot.joint_names if j not in given and q[robot.joint_index(j)] != 0.0]
             self.q_rest = q
         else:
             self.q_rest = np.array(robot.actuated_q(self.q_rest, "q_rest"), dtype=float)
             if self.q_rest.shape != (robot.nq,):
                 raise InputError(f"q_rest must be one configuration of {robot.nq} joints, got {self.q_rest.shape}")
+        for joint in robot.joint_names:
+            value = self.q_rest[robot.joint_index(joint)]
+            limits = _outside_limits(robot, joint, value, value)
+            if limits is not None:
+                raise InputError(f"q_rest[{joint!r}] = {value:.6g} is outside the joint's limits "
+                                 f"[{limits[0]:.6g}, {limits[1]:.6g}]; give a value within them")
 
         self.geometry_ids_a = sorted({g for b in self.bodies_a for g in robot.body_geometry_ids(b)})
         self.geometry_ids_b = sorted({g for b in self.bodies_b for g in robot.body_geometry_ids(b)})
