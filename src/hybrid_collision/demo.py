@@ -76,14 +76,15 @@ def _cached_model(config: CollisionConfig, seed: int, jobs: int, cache: Path, fo
 
 
 def _compare_c_python(model, compiled, n: int = 10_000, seed: int = 1) -> dict:
-    """Max |C − Python| of distances, Jacobians and torques on ``n`` random configurations."""
-    from hybrid_collision.controller import SafetyController
+    """Max |C − numpy reference| of distances, Jacobians and torques on ``n`` random configurations."""
+    from hybrid_collision.backends.numpy_backend import NumpyBackend
 
     rng = np.random.default_rng(seed)
     q = rng.uniform(-np.pi, np.pi, (n, model.nq))
     v = rng.normal(size=q.shape)
-    ref, c = model.evaluate(q), compiled.evaluate(q)
-    tau_ref = SafetyController(model).torque(q[:2000], v[:2000])
+    reference = NumpyBackend(model)
+    ref, c = reference.evaluate(q), compiled.evaluate(q)
+    tau_ref = reference.torque(q[:2000], v[:2000])
     tau_c = compiled.torque(q[:2000], v[:2000])
     return {
         "configurations": n,
@@ -164,7 +165,7 @@ def run_demo(robot: str | Path = "solo12", out_dir: str | Path = "out/demo", *, 
         summary["codegen"] = {"c": str(compiled.code.c_path), "h": str(compiled.code.h_path),
                               "library": str(compiled.library_path), **check,
                               "generation": json_safe(compiled.generation)}
-        step.done(f"C = Python on {check['configurations']} configurations: max |Δd| {check['max_abs_distance_error']:.1e}, "
+        step.done(f"C = numpy reference on {check['configurations']} configurations: max |Δd| {check['max_abs_distance_error']:.1e}, "
                   f"|ΔJ| {check['max_abs_jacobian_error']:.1e}, |Δτ| {check['max_abs_torque_error']:.1e}")
 
     with _Step("simulate") as step:
@@ -179,7 +180,8 @@ def run_demo(robot: str | Path = "solo12", out_dir: str | Path = "out/demo", *, 
     with _Step("bench") as step:
         summary["bench"] = bench_model(model, out_dir=cache / "bench", instructions=False)
         b = summary["bench"]
-        step.done(f"C {b['c_us']:.2f} µs, Python {b['python_us']:.0f} µs, coal meshes {b['coal_mesh_us']:.0f} µs per configuration")
+        step.done(f"Python ({b['backend']}) {b['python_us']:.2f} µs, {b['python_vs_peer']:.2f}× the Pinocchio + coal "
+                  f"capsule peer; C {b['c_us']:.2f} µs; coal meshes {b['coal_mesh_us']:.0f} µs per configuration")
 
     summary["seconds"] = time.perf_counter() - total
     summary = json_safe(summary)

@@ -52,7 +52,7 @@ def write_report(summary: dict, path) -> Path:
     c = s["codegen"]
     lines += ["## Generated C", "",
               f"`{c['c']}` + `{c['h']}`, compiled with strict C89 flags into `{c['library']}`.", "",
-              f"Compiled C vs the Python model on {c['configurations']} random configurations "
+              f"Compiled C vs the numpy reference on {c['configurations']} random configurations "
               f"({100 * c['penetrating_fraction']:.1f} % of pair distances negative): max |Δd| = "
               f"{c['max_abs_distance_error']:.2e}, max |ΔJ| = {c['max_abs_jacobian_error']:.2e}, max |Δτ| = "
               f"{c['max_abs_torque_error']:.2e}.", ""]
@@ -75,11 +75,16 @@ def write_report(summary: dict, path) -> Path:
 
     b = s["bench"]
     lines += ["## Timings (per configuration, all pairs, same run)", "", f"Machine: {b['machine']}.", ""]
+    lines += [f"Python calls run the model's `{b.get('backend')}` backend; the peer is Pinocchio + coal with capsule "
+              "geometries on the same capsule pairs (`pin.computeDistances`, distances only).", ""]
     lines += _table(
-        ["Python (one q)", "Python (batch)", "C (one call)", "C (batch loop)", "C safety torque", "coal exact meshes"],
-        [[_f(b.get("python_us"), ".1f") + " µs", _f(b.get("python_batch_us"), ".1f") + " µs",
+        ["Python (one q, d + J)", "Python (one q, d only)", "peer (one q, d only)", "Python (batch)",
+         "Python safety torque", "numpy reference (one q)", "C (one call)", "C (batch loop)", "coal exact meshes"],
+        [[_f(b.get("python_us"), ".2f") + " µs", _f(b.get("python_distances_us"), ".2f") + " µs",
+          _f(b.get("peer_us"), ".2f") + " µs", _f(b.get("python_batch_us"), ".2f") + " µs",
+          _f(b.get("torque_us"), ".2f") + " µs", _f(b.get("numpy_us"), ".0f") + " µs",
           _f(b.get("c_us"), ".3f") + " µs", _f(b.get("c_batch_us"), ".3f") + " µs",
-          _f(b.get("c_torque_us"), ".3f") + " µs", _f(b.get("coal_mesh_us"), ".0f") + " µs"]],
+          _f(b.get("coal_mesh_us"), ".0f") + " µs"]],
     )
     atomic_write_text(path, "\n".join(lines))
     return path
