@@ -11,6 +11,7 @@ from hybrid_collision.build import build_capsule_model, build_model
 from hybrid_collision.codegen import CompiledCollisionModel, generate_c, load_compiled
 from hybrid_collision.config import CollisionConfig, load_config
 from hybrid_collision.controller import SafetyController, SafetyOutput
+from hybrid_collision.init_config import InitResult, init_config
 from hybrid_collision.learning import sample_pair, train_file, train_pair
 from hybrid_collision.errors import (
     ConfigError,
@@ -33,6 +34,7 @@ __all__ = [
     "ConfigError",
     "HybridCollisionError",
     "HybridCollisionModel",
+    "InitResult",
     "InputError",
     "ModelFileError",
     "Robot",
@@ -43,6 +45,7 @@ __all__ = [
     "build_model",
     "config",
     "generate_c",
+    "init_config",
     "load_compiled",
     "load_config",
     "load_model",

@@ -334,6 +334,42 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_init(args) -> int:
+    from hybrid_collision.init_config import DEFAULT_LOST_RANGE_THRESHOLD, DEFAULT_SAMPLES, init_config
+    from hybrid_collision.model import json_safe
+
+    path = _output_file(args.output, "-o")
+    if args.samples is not None and args.samples < 1:
+        raise InputError(f"--samples must be a positive integer, got {args.samples}")
+    threshold = DEFAULT_LOST_RANGE_THRESHOLD if args.lost_range_threshold is None else args.lost_range_threshold
+    if not 0.0 <= threshold <= 1.0:
+        raise InputError(f"--lost-range-threshold must be a share in [0, 1], got {threshold}")
+    result = init_config(args.robot, path, srdf=args.srdf, package_dirs=args.package_dir or None,
+                         samples=DEFAULT_SAMPLES if args.samples is None else args.samples, seed=args.seed,
+                         lost_range_threshold=threshold, progress=_progress(args))
+    keep = ("a", "b", "bodies_a", "bodies_b", "joints", "reason", "mesh_collision_pct", "capsule_lost_pct")
+    summary = {
+        "path": result.path,
+        "robot": result.robot,
+        "capsule_pairs": [{k: p[k] for k in keep if k in p} for p in result.capsule_pairs],
+        "joint_space_pairs": [{k: p[k] for k in keep if k in p} for p in result.joint_space_pairs],
+        "skipped": result.skipped,
+        "samples": result.samples,
+        "seed": result.seed,
+        "seconds": result.seconds,
+    }
+    if args.json:
+        _print_json(json_safe(summary))
+        return 0
+    print(f"wrote {result.path}: {len(result.capsule_pairs)} capsule pairs, {len(result.joint_space_pairs)} "
+          f"joint-space pairs, {len(result.skipped)} pairs skipped ({result.samples} samples, "
+          f"{result.seconds:.1f} s)")
+    for p in result.joint_space_pairs:
+        print(f"  joint-space {'+'.join(p['bodies_a'])}:{'+'.join(p['bodies_b'])} over {', '.join(p['joints'])}")
+    print(f"next: hybrid-collision build {result.path} -o {Path(result.path).with_suffix('.npz')}")
+    return 0
+
+
 def _train_options(args) -> dict:
     options: dict = {}
     if args.method == "mlp":
@@ -559,6 +595,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_table1)
+
+    p = sub.add_parser("init", help="write a first collision config (TOML) for a robot, found by sampling")
+    p.add_argument("robot", metavar="ROBOT", help="an example-robot-data name (e.g. solo12, panda, ur5) or a URDF path")
+    p.add_argument("-o", "--output", required=True, metavar="FILE", help="config file to write (.toml)")
+    p.add_argument("--srdf", metavar="FILE", help="SRDF whose Adjacent entries are skipped (default: the robot's)")
+    p.add_argument("--package-dir", action="append", metavar="DIR",
+                   help="where package:// mesh URIs of a URDF resolve (repeatable; default: the URDF's folder)")
+    p.add_argument("--samples", type=int, metavar="N",
+                   help="random configurations within the joint limits (default 3000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--lost-range-threshold", type=float, metavar="SHARE",
+                   help="a pair with 2-3 joints between its bodies becomes a joint-space pair when its capsules "
+                        "collide in at least this share of the mesh-free samples (default 0.10)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_init)
 
     p = sub.add_parser("demo", help="the main job: build, codegen, simulate, benchmark, report")
     p.add_argument("robot", nargs="?", default="solo12", metavar="ROBOT",

@@ -100,13 +100,10 @@ class Robot:
     def joints_between(self, bodies_a, bodies_b) -> list[str]:
         """The joints the placement of any body of ``bodies_a`` relative to any body of ``bodies_b``
         depends on (those on the kinematic-tree path between their joints), in joint order."""
-        def support(body: str) -> set[int]:
-            return set(self.model.supports[self.body_joint(body)]) - {0}
-
         moving: set[int] = set()
         for a in bodies_a:
             for b in bodies_b:
-                moving |= support(a) ^ support(b)
+                moving.update(joints_on_path(self.model, self.body_joint(a), self.body_joint(b)))
         return [self.model.names[j] for j in sorted(moving)]
 
     def adjacent_entry(self, body_a: str, body_b: str) -> tuple[str, str] | None:
@@ -238,6 +235,12 @@ def _fixed_base(model: pin.Model, geom: pin.GeometryModel, name: str) -> tuple[p
         return model, geom
     reduced, reduced_geom = pin.buildReducedModel(model, geom, floating, pin.neutral(model))
     return reduced, reduced_geom
+
+
+def joints_on_path(model: pin.Model, joint_a: int, joint_b: int) -> list[int]:
+    """Ids of the joints on the kinematic-tree path between two joints (what the relative placement
+    of bodies on them depends on), in id order; the universe (0) excluded."""
+    return sorted((set(model.supports[joint_a]) ^ set(model.supports[joint_b])) - {0})
 
 
 def srdf_adjacent_links(srdf) -> tuple[tuple[str, str], ...]:

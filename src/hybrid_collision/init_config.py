@@ -1,0 +1,567 @@
+"""``hybrid-collision init``: a first collision config (TOML) for any robot, found by sampling.
+
+Candidate pairs are every two *bodies* (a body = every collision geometry rigidly attached to one
+joint, named by its first link) that are not on the same joint, not parent and child (one joint
+between them) and not marked ``Adjacent`` by the SRDF (only "Adjacent" entries are trusted: "Never"
+and "Default" come from the SRDF author's own sampling, which the meshes can disprove). Each
+candidate is checked on ``samples`` random configurations within the joint limits (seeded): first
+with the fitted capsules (they contain every mesh vertex, so capsules apart ⇒ meshes apart), then,
+only where the capsules touch, with coal's exact mesh collision.
+
+A pair whose meshes collide somewhere becomes
+
+* a **joint-space pair** when 2 or 3 joints lie on the kinematic-tree path between its bodies
+  (their relative placement depends on those joints only) and its capsules would lose much of that
+  range of motion: the capsules collide in at least ``lost_range_threshold`` of the sampled
+  configurations where the meshes are free;
+* a **capsule pair** otherwise.
+
+Pairs that never collide in the samples (or collide in every one) go to ``skipped`` with the reason.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from hybrid_collision.errors import InputError, RobotError
+from hybrid_collision.robot import joints_on_path, srdf_adjacent_links
+from hybrid_collision.validation import positive_int
+
+__all__ = ["InitResult", "init_config", "DEFAULT_SAMPLES", "DEFAULT_LOST_RANGE_THRESHOLD"]
+
+#: Random configurations checked by default (a few seconds on Solo12).
+DEFAULT_SAMPLES = 3000
+#: A 2–3-joint pair becomes a joint-space pair when its capsules collide in at least this share of
+#: the sampled configurations where its meshes are free.
+DEFAULT_LOST_RANGE_THRESHOLD = 0.10
+
+#: Modest joint-space sampling sizes (a build of Solo12's pairs in minutes on 2 cores) and the
+#: sizes of the built-in configs to raise them to for a production model.
+MODEST_SIZES = {2: {"n_random": 5000, "n_surface": 1000, "grid": 60},
+                3: {"n_random": 10000, "n_surface": 2000, "grid": 24}}
+PRODUCTION_SIZES = {2: {"n_random": 20000, "n_surface": 4000, "grid": 200},
+                    3: {"n_random": 100000, "n_surface": 20000, "grid": 60}}
+HIDDEN = {2: [8], 3: [18]}
+#: Shorter training than the approximator's defaults (max_iter 3000, tune_iter 2000), for a quick build.
+MODEST_TRAINING = "max_iter = 1000, tune_iter = 500"
+
+
+@dataclass
+class _Body:
+    name: str  # the link naming the body (the first link with a collision geometry on the joint)
+    joint: int  # Pinocchio joint id (0 = the fixed base)
+    links: list[str]  # every link (BODY frame) on the joint
+    geometry_ids: list[int]
+
+
+@dataclass
+class InitResult:
+    """What :func:`init_config` found and wrote.
+
+    ``capsule_pairs``: ``{a, b, reason, ...}``; ``joint_space_pairs``: ``{bodies_a, bodies_b, joints,
+    reason, ...}``; ``skipped``: ``{a, b, reason}`` (DESIGN §11 ``init --json``). ``text``: the TOML.
+    """
+
+    path: str | None
+    robot: str
+    text: str
+    capsule_pairs: list[dict] = field(default_factory=list)
+    joint_space_pairs: list[dict] = field(default_factory=list)
+    skipped: list[dict] = field(default_factory=list)
+    samples: int = 0
+    seed: int = 0
+    seconds: float = 0.0
+    exact_checks: int = 0
+    q: np.ndarray | None = field(default=None, repr=False)  # (samples, n) the sampled configurations
+    mesh_collision: dict = field(default_factory=dict, repr=False)  # candidate pair → (samples,) bool
+
+    def as_dict(self) -> dict:
+        return {
+            "path": self.path,
+            "robot": self.robot,
+            "capsule_pairs": self.capsule_pairs,
+            "joint_space_pairs": self.joint_space_pairs,
+            "skipped": self.skipped,
+            "samples": self.samples,
+            "seed": self.seed,
+            "seconds": self.seconds,
+            "exact_checks": self.exact_checks,
+        }
+
+
+# ----------------------------------------------------------------------------------------------
+# robot structure
+
+
+def _bodies(robot) -> list[_Body]:
+    """One body per joint carrying collision geometry, in joint order."""
+    model, geom = robot.model, robot.collision_model
+    by_joint: dict[int, list[int]] = {}
+    for gid, obj in enumerate(geom.geometryObjects):
+        by_joint.setdefault(int(obj.parentJoint), []).append(gid)
+    bodies = []
+    for joint in sorted(by_joint):
+        links = [f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == joint]
+        parent_frames = sorted({int(geom.geometryObjects[g].parentFrame) for g in by_joint[joint]})
+        named = [model.frames[i].name for i in parent_frames
+                 if i < len(model.frames) and model.frames[i].type == pin.FrameType.BODY
+                 and model.frames[i].parentJoint == joint]
+        if not links:
+            raise RobotError(f"robot {robot.name!r}: joint {model.names[joint]!r} carries collision geometry "
+                             "but no link (BODY frame); check the URDF")
+        bodies.append(_Body(name=(named or links)[0], joint=joint, links=links, geometry_ids=by_joint[joint]))
+    return bodies
+
+
+def _srdf_path_of(name: str) -> str | None:
+    """The SRDF of an example-robot-data robot, located without loading it again."""
+    try:
+        import example_robot_data as erd
+        from example_robot_data.robots_loader import getModelPath
+
+        cls = erd.robots_loader.ROBOTS.get(name)
+        if cls is None or not getattr(cls, "srdf_filename", ""):
+            return None
+        urdf_rel = os.path.join(cls.path, cls.urdf_subpath, cls.urdf_filename)
+        base = cls.model_path or getModelPath(urdf_rel)
+        path = os.path.join(base, cls.path, cls.srdf_subpath, cls.srdf_filename)
+        return path if os.path.isfile(path) else None
+    except Exception:  # noqa: BLE001 - an SRDF we cannot find only means no Adjacent entries
+        return None
+
+
+def _sampling_ranges(robot) -> np.ndarray:
+    """(n, 2) ranges to sample each joint in: its limits, a revolute range wider than 2π cut to
+    [-π, π] (the same configurations)."""
+    lo, hi = robot.lower_limits, robot.upper_limits
+    out = np.empty((robot.nq, 2))
+    for j in range(1, robot.model.njoints):
+        idx = robot.model.joints[j].idx_q
+        kind = robot.model.joints[j].shortname()
+        revolute = not kind.startswith("JointModelP")
+        a, b = float(lo[idx]), float(hi[idx])
+        if revolute and (not (math.isfinite(a) and math.isfinite(b)) or b - a >= 2 * math.pi):
+            a, b = -math.pi, math.pi
+        if not (math.isfinite(a) and math.isfinite(b)) or b < a:
+            raise RobotError(f"joint {robot.model.names[j]!r} of robot {robot.name!r} has no finite limits "
+                             f"([{a}, {b}]); give it limits in the URDF")
+        out[idx] = (a, b)
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# sampling
+
+
+def _progress_bar(total: int, progress: bool | None):
+    from tqdm import tqdm
+
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    return tqdm(total=total, desc="init: sampling", unit="cfg", file=sys.stderr, disable=not show,
+                leave=False, dynamic_ncols=True)
+
+
+class _Sampler:
+    """Capsule bound and exact mesh collision of the candidate pairs at many configurations."""
+
+    def __init__(self, robot, bodies: list[_Body], capsules: dict, pairs: list[tuple[int, int]]):
+        import coal
+
+        self.coal = coal
+        self.robot = robot
+        self.model = robot.model
+        self.data = self.model.createData()
+        self.geom = robot.collision_model
+        self.geom_data = pin.GeometryData(self.geom)
+        self.objects = self.geom.geometryObjects
+        self.frame_ids = [robot.body_frame_id(b.name) for b in bodies]
+        self.caps_a = np.array([capsules[b.name].a for b in bodies])
+        self.caps_b = np.array([capsules[b.name].b for b in bodies])
+        self.radii = np.array([capsules[b.name].radius for b in bodies])
+        self.ia = np.array([p[0] for p in pairs], dtype=int)
+        self.ib = np.array([p[1] for p in pairs], dtype=int)
+        self.geometry_pairs = [[(ga, gb) for ga in bodies[i].geometry_ids for gb in bodies[j].geometry_ids]
+                               for i, j in pairs]
+        self.request = coal.CollisionRequest()
+        self.exact_checks = 0
+
+    def capsule_distances(self, q: np.ndarray) -> np.ndarray:
+        """(N, P) signed distances between the pairs' fitted capsules (≤ the mesh distances)."""
+        from hybrid_collision.capsules.segment import capsule_distance
+
+        n, nb = q.shape[0], len(self.frame_ids)
+        rot = np.empty((n, nb, 3, 3))
+        trans = np.empty((n, nb, 3))
+        for s in range(n):
+            pin.forwardKinematics(self.model, self.data, q[s])
+            for k, f in enumerate(self.frame_ids):
+                m = pin.updateFramePlacement(self.model, self.data, f)
+                rot[s, k] = m.rotation
+                trans[s, k] = m.translation
+        wa = np.einsum("nbij,bj->nbi", rot, self.caps_a) + trans
+        wb = np.einsum("nbij,bj->nbi", rot, self.caps_b) + trans
+        ia, ib = self.ia, self.ib
+        return capsule_distance(wa[:, ia], wb[:, ia], self.radii[ia], wa[:, ib], wb[:, ib], self.radii[ib]).distance
+
+    def mesh_collisions(self, q: np.ndarray, flags: np.ndarray, bar=None) -> np.ndarray:
+        """(N, P) bool: coal's exact mesh collision, checked only where ``flags`` (N, P) is set."""
+        coal = self.coal
+        out = np.zeros(flags.shape, dtype=bool)
+        for s in range(q.shape[0]):
+            ks = np.flatnonzero(flags[s])
+            if ks.size:
+                pin.updateGeometryPlacements(self.model, self.data, self.geom, self.geom_data, q[s])
+                placements: dict[int, object] = {}
+                for k in ks:
+                    for ga, gb in self.geometry_pairs[k]:
+                        for g in (ga, gb):
+                            if g not in placements:
+                                m = self.geom_data.oMg[g]
+                                placements[g] = coal.Transform3s(m.rotation, m.translation)
+                        self.exact_checks += 1
+                        result = coal.CollisionResult()
+                        if coal.collide(self.objects[ga].geometry, placements[ga], self.objects[gb].geometry,
+                                        placements[gb], self.request, result):
+                            out[s, k] = True
+                            break
+            if bar is not None:
+                bar.update(1)
+        return out
+
+
+#: The local search starts from samples where a pair's capsules are closer than this (m).
+SEARCH_GAP = 0.03
+
+#: Capsules closer than this (m) count as touching (round-off; they contain the meshes).
+_TOUCH = 1e-9
+
+
+def _local_search(sampler: _Sampler, q: np.ndarray, caps_d: np.ndarray, k: int, path_idx: list[int],
+                  ranges: np.ndarray, rng, seeds: int = 8, tries: int = 32) -> np.ndarray | None:
+    """A configuration where pair ``k`` collides, searched near the samples where its capsules came
+    closest: random perturbations of the joints between its bodies (exact mesh collision, ~10 µs a
+    check). None if none is found."""
+    order = np.argsort(caps_d[:, k])[:seeds]
+    order = order[caps_d[order, k] <= SEARCH_GAP]
+    span = ranges[path_idx, 1] - ranges[path_idx, 0]
+    flags = np.zeros((tries, len(sampler.geometry_pairs)), dtype=bool)
+    flags[:, k] = True
+    for s in order:
+        for scale in (0.02, 0.05, 0.1):
+            trial = np.repeat(q[s][None, :], tries, axis=0)
+            step = rng.normal(size=(tries, len(path_idx))) * scale * span
+            trial[:, path_idx] = np.clip(trial[:, path_idx] + step, ranges[path_idx, 0], ranges[path_idx, 1])
+            hit = sampler.mesh_collisions(trial, flags)[:, k]
+            if hit.any():
+                return trial[int(np.argmax(hit))]
+    return None
+
+
+# ----------------------------------------------------------------------------------------------
+# the config text
+
+
+def _toml_str(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def _comment(text: str, width: int = 100) -> list[str]:
+    """``text`` as ``# ...`` lines of at most ``width`` characters."""
+    import textwrap
+
+    return ["# " + line for line in textwrap.wrap(text, width - 2, break_on_hyphens=False,
+                                                  break_long_words=False)] or ["#"]
+
+
+def _robot_table(source: dict, out_dir: Path) -> list[str]:
+    def rel(p: str) -> str:
+        try:
+            return os.path.relpath(os.path.abspath(p), os.path.abspath(out_dir))
+        except ValueError:  # another drive (Windows)
+            return os.path.abspath(p)
+
+    lines = ["[robot]"]
+    if "example_robot_data" in source:
+        lines.append(f"example_robot_data = {_toml_str(source['example_robot_data'])}")
+        return lines
+    lines.append(f"urdf = {_toml_str(rel(source['urdf']))}              # paths relative to this file")
+    if source.get("srdf"):
+        lines.append(f"srdf = {_toml_str(rel(source['srdf']))}")
+    if source.get("package_dirs_given"):
+        lines.append("package_dirs = [" + ", ".join(_toml_str(rel(d)) for d in source["package_dirs"]) + "]")
+    return lines
+
+
+def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[dict],
+            joint_pairs: list[dict], skipped: list[dict], samples: int, seed: int, threshold: float,
+            srdf: str | None, out_name: str) -> str:
+    from hybrid_collision import __version__
+
+    lines = [
+        f"# Collision config of robot {name!r}, written by `hybrid-collision init` (hybrid-collision {__version__}).",
+        *_comment(
+            f"Found by sampling: {samples} random configurations within the joint limits (seed {seed}); a pair "
+            "was checked where its fitted capsules touch, with coal's exact mesh collision. Candidates: every two "
+            "bodies (everything rigidly attached to one joint) not on the same joint, not parent and child, not "
+            f"marked Adjacent by the SRDF ({srdf or 'none'}). Pairs with 2-3 joints between their bodies whose "
+            f"capsules collide in ≥ {100 * threshold:.0f} % of the sampled configurations where the meshes are "
+            "free are joint-space pairs (learned distance); the other colliding pairs are capsule pairs. "
+            "Pairs that never collided are listed as comments at the end. Review it: a pair that collides "
+            "only in rare configurations may have been missed (raise --samples)."),
+        f"# Then: hybrid-collision build {out_name} -o {Path(out_name).with_suffix('.npz').name}",
+        "format_version = 1",
+        f"name = {_toml_str(name)}",
+        "",
+        *_robot_table(source, out_dir),
+        "",
+        "[controller]",
+        "# torque_limit = 5.0             # N·m per joint (saturation keeps the torque's direction); set your actuators'",
+        "",
+        "[controller.capsule]             # defaults of every capsule pair (metres); per pair: d0, ke, kv keys",
+        "d0 = 0.05",
+        "ke = 60.0",
+        "kv = 0.0",
+        "",
+        "[controller.joint_space]         # defaults of every joint-space pair (radians)",
+        "d0 = 0.2",
+        "ke = 20.0",
+        "kv = 0.0",
+    ]
+    if capsule_pairs:
+        lines += ["", f"# ---- {len(capsule_pairs)} capsule pairs: one capsule per body, fitted around every mesh on its joint"]
+    for pair in capsule_pairs:
+        lines += ["", *_comment(pair["reason"]), "[[capsule_pairs]]", f"a = {_toml_str(pair['a'])}",
+                  f"b = {_toml_str(pair['b'])}"]
+    if joint_pairs:
+        lines += ["", f"# ---- {len(joint_pairs)} joint-space pairs: a learned distance in the joints between the bodies.",
+                  "# Sampling sizes are modest so that a build takes minutes; for a production model raise them to",
+                  "# n_random = 20000, n_surface = 4000, grid = 200 (2 joints) or n_random = 100000, n_surface = 20000,",
+                  "# grid = 60 (3 joints), as in the built-in solo12 and talos configs, and drop max_iter and",
+                  "# tune_iter from the approximator (defaults 3000 and 2000). Pairs that mirror each other (left/right",
+                  "# legs) can share one network: see mirror_of / mirror_signs in the built-in solo12 config."]
+    for pair in joint_pairs:
+        k = len(pair["joints"])
+        lines += ["", *_comment(pair["reason"]), "[[joint_space_pairs]]",
+                  "bodies_a = [" + ", ".join(map(_toml_str, pair["bodies_a"])) + "]",
+                  "bodies_b = [" + ", ".join(map(_toml_str, pair["bodies_b"])) + "]",
+                  "joints = [" + ", ".join(map(_toml_str, pair["joints"])) + "]",
+                  "box = [" + ", ".join(f"[{_num(lo)}, {_num(hi)}]" for lo, hi in pair["box"]) + "]"]
+        if pair.get("box_note"):
+            lines.insert(len(lines) - 1, f"# box: {pair['box_note']}")
+        if pair["q_rest"]:
+            lines.append("q_rest = { " + ", ".join(f"{j} = {_num(v)}" for j, v in pair["q_rest"].items())
+                         + " }    # other joints, inside their limits (they do not move these bodies)")
+        sizes = MODEST_SIZES[k]
+        lines += [f"n_random = {sizes['n_random']}",
+                  f"n_surface = {sizes['n_surface']}",
+                  f"grid = {sizes['grid']}",
+                  "tolerance = 1e-3",
+                  f"approximator = {{ method = \"mlp\", hidden = {HIDDEN[k]}, {MODEST_TRAINING} }}"]
+    if skipped:
+        lines += ["", f"# ---- {len(skipped)} pairs not modelled:"]
+        for item in skipped:
+            lines += _comment(f"{item['a']} : {item['b']} — {item['reason']}")
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def _load(robot, srdf, package_dirs):
+    """(Robot, source for the config, SRDF path for the Adjacent entries)."""
+    from hybrid_collision.robot import Robot, load_robot
+
+    if isinstance(robot, Robot):
+        source = dict(robot.source)
+        return robot, source, srdf or source.get("srdf") or (
+            _srdf_path_of(source["example_robot_data"]) if "example_robot_data" in source else None)
+    text = str(robot)
+    if not text:
+        raise RobotError("give a robot: an example-robot-data name (e.g. solo12, panda) or a URDF path")
+    as_path = Path(text)
+    if as_path.suffix.lower() == ".urdf" or as_path.is_file() or os.sep in text:
+        loaded = load_robot(urdf=as_path, srdf=srdf, package_dirs=package_dirs)
+        source = dict(loaded.source)
+        source["package_dirs_given"] = bool(package_dirs)
+        return loaded, source, (str(srdf) if srdf is not None else None)
+    if srdf is not None and not Path(srdf).is_file():
+        raise RobotError(f"SRDF file not found: {str(srdf)!r}; check the path")
+    loaded = load_robot(text)
+    return loaded, dict(loaded.source), (str(srdf) if srdf is not None else _srdf_path_of(text))
+
+
+def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: int = DEFAULT_SAMPLES,
+                seed: int = 0, lost_range_threshold: float = DEFAULT_LOST_RANGE_THRESHOLD,
+                name: str | None = None, local_search: bool = True, progress: bool | None = None) -> InitResult:
+    """Find a robot's collidable body pairs by sampling and write a commented collision config.
+
+    ``robot``: an example-robot-data name, a URDF path (with ``srdf``, ``package_dirs``) or a
+    :class:`~hybrid_collision.Robot`. ``output``: the TOML file to write (None: only return the text).
+    ``samples``: random configurations within the joint limits (seeded by ``seed``).
+    ``lost_range_threshold``: share of the mesh-free sampled configurations in which the capsules of
+    a 2–3-joint pair may collide before it becomes a joint-space pair. ``local_search``: for pairs
+    that never collided but whose capsules came within ``SEARCH_GAP``, also try perturbations of the
+    joints between the bodies near the samples where the capsules came closest (rare contacts).
+    The sampled configurations are in ``result.q`` and the labels in ``result.mesh_collision``.
+    """
+    from hybrid_collision.capsules.fit import fit_capsule
+
+    start = time.perf_counter()
+    samples = positive_int(samples, "samples")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be an integer ≥ 0, got {seed!r}")
+    try:
+        threshold = float(lost_range_threshold)
+    except (TypeError, ValueError):
+        threshold = float("nan")
+    if not 0.0 <= threshold <= 1.0:
+        raise InputError(f"lost_range_threshold must be a share in [0, 1], got {lost_range_threshold!r}")
+    rob, source, srdf_used = _load(robot, srdf, package_dirs)
+    srdf_used = os.path.normpath(srdf_used) if srdf_used else None
+    model = rob.model
+    label = name or rob.name
+    bodies = _bodies(rob)
+    adjacent = {frozenset(pair) for pair in (srdf_adjacent_links(srdf_used) if srdf_used else rob.adjacent_links)}
+
+    skipped: list[dict] = []
+    # links of one body (several links on one joint): never a pair
+    for body in bodies:
+        own = [model.frames[int(rob.collision_model.geometryObjects[g].parentFrame)].name for g in body.geometry_ids]
+        own = list(dict.fromkeys(own))
+        for i in range(len(own)):
+            for j in range(i + 1, len(own)):
+                skipped.append({"a": own[i], "b": own[j],
+                                "reason": f"same joint ({model.names[body.joint]}): one rigid body"})
+    candidates: list[tuple[int, int]] = []
+    paths: dict[tuple[int, int], list[int]] = {}
+    for i in range(len(bodies)):
+        for j in range(i + 1, len(bodies)):
+            a, b = bodies[i], bodies[j]
+            path = joints_on_path(model, a.joint, b.joint)
+            paths[(i, j)] = path
+            if len(path) == 1:
+                skipped.append({"a": a.name, "b": b.name,
+                                "reason": f"parent and child (only joint {model.names[path[0]]} between them)"})
+            elif any(frozenset((la, lb)) in adjacent for la in a.links for lb in b.links):
+                skipped.append({"a": a.name, "b": b.name, "reason": "SRDF: Adjacent"})
+            else:
+                candidates.append((i, j))
+
+    used = sorted({k for pair in candidates for k in pair})
+    capsules = {bodies[k].name: fit_capsule(rob.body_vertices(bodies[k].name)) for k in used}
+    ranges = _sampling_ranges(rob)
+    rng = np.random.default_rng(seed)
+    q = ranges[:, 0] + (ranges[:, 1] - ranges[:, 0]) * rng.random((samples, rob.nq))
+    mesh = caps = np.zeros((samples, len(candidates)), dtype=bool)
+    caps_d = np.full((samples, len(candidates)), np.inf)
+    found: dict[int, np.ndarray] = {}
+    exact = 0
+    if candidates:
+        sampler = _Sampler(rob, bodies, capsules, candidates)
+        bar = _progress_bar(samples, progress)
+        try:
+            caps_d = np.concatenate([sampler.capsule_distances(q[i:i + 2048]) for i in range(0, samples, 2048)])
+            caps = caps_d <= _TOUCH
+            mesh = sampler.mesh_collisions(q, caps, bar)
+        finally:
+            bar.close()
+        if local_search:
+            # rare contacts: search near the samples where the capsules came closest
+            for k, (i, j) in enumerate(candidates):
+                if not mesh[:, k].any() and caps_d[:, k].min() <= SEARCH_GAP:
+                    path_idx = [model.joints[p].idx_q for p in paths[(i, j)]]
+                    hit = _local_search(sampler, q, caps_d, k, path_idx, ranges, rng)
+                    if hit is not None:
+                        found[k] = hit
+        exact = sampler.exact_checks
+
+    capsule_pairs: list[dict] = []
+    joint_pairs: list[dict] = []
+    lo, hi = rob.lower_limits, rob.upper_limits
+    for k, (i, j) in enumerate(candidates):
+        a, b = bodies[i], bodies[j]
+        path = paths[(i, j)]
+        joints = [model.names[p] for p in path]
+        n_mesh = int(mesh[:, k].sum())
+        if n_mesh == 0 and k not in found:
+            skipped.append({"a": a.name, "b": b.name,
+                            "reason": f"never collided in {samples} samples (seed {seed})"
+                                      + (" nor in a local search from the samples where the capsules came closest"
+                                         if local_search and caps_d[:, k].min() <= SEARCH_GAP else
+                                         f"; their capsules never came within {100 * SEARCH_GAP:.0f} cm")})
+            continue
+        if n_mesh == samples:
+            skipped.append({"a": a.name, "b": b.name,
+                            "reason": f"meshes collide in every one of {samples} samples: touching by design? "
+                                      "(check the meshes, or mark the pair Adjacent in the SRDF)"})
+            continue
+        free = ~mesh[:, k]
+        lost = float(np.mean(caps[free, k]))
+        share = n_mesh / samples
+        stats = {"mesh_collision_pct": 100 * share, "capsule_lost_pct": 100 * lost, "path_joints": joints}
+        collide = (f"meshes collide in {100 * share:.2f} % of {samples} samples" if n_mesh else
+                   f"meshes collide (found by a local search; in none of the {samples} samples)")
+        if k in found:
+            stats["collision_q"] = found[k].tolist()
+        if 2 <= len(path) <= 3 and lost >= threshold:
+            box, q_rest, turned = [], {}, []
+            for p in path:
+                idx = model.joints[p].idx_q
+                box.append((float(ranges[idx, 0]), float(ranges[idx, 1])))
+                if (ranges[idx, 0], ranges[idx, 1]) != (lo[idx], hi[idx]):
+                    turned.append(model.names[p])
+            note = "the joint limits" + (
+                f"; {', '.join(turned)}: limits wider than 2π, so one full turn [-π, π] (a side of 2π wraps)"
+                if turned else "")
+            for jid in range(1, model.njoints):
+                if jid in path:
+                    continue
+                idx = model.joints[jid].idx_q
+                if not lo[idx] <= 0.0 <= hi[idx]:
+                    q_rest[model.names[jid]] = float(0.5 * (lo[idx] + hi[idx]))
+            reason = (f"joint-space pair: {collide}; their capsules collide in {100 * lost:.1f} % of the samples "
+                      f"where the meshes are free (≥ {100 * threshold:.0f} %: capsules would lose that range of "
+                      f"motion); their relative placement depends only on {', '.join(joints)}")
+            joint_pairs.append({"bodies_a": [a.name], "bodies_b": [b.name], "joints": joints, "reason": reason,
+                                "box": box, "box_note": note, "q_rest": q_rest, **stats})
+        else:
+            if len(path) > 3:
+                why = f"{len(path)} joints between the bodies (> 3: too many for a joint-space pair)"
+            else:
+                why = (f"capsules collide in only {100 * lost:.1f} % of the mesh-free samples "
+                       f"(< {100 * threshold:.0f} %)")
+            reason = f"capsule pair: {collide}; {why}"
+            capsule_pairs.append({"a": a.name, "b": b.name, "reason": reason, **stats})
+
+    out_path = Path(output) if output is not None else None
+    out_dir = out_path.parent if out_path is not None else Path.cwd()
+    text = _render(rob, label, source, out_dir, capsule_pairs, joint_pairs, skipped, samples, seed,
+                   threshold, srdf_used, out_path.name if out_path is not None else f"{label}.toml")
+    result = InitResult(path=str(out_path) if out_path is not None else None, robot=label, text=text,
+                        capsule_pairs=capsule_pairs, joint_space_pairs=joint_pairs, skipped=skipped,
+                        samples=samples, seed=int(seed), exact_checks=exact, q=q,
+                        mesh_collision={f"{bodies[i].name}:{bodies[j].name}": mesh[:, k]
+                                        for k, (i, j) in enumerate(candidates)})
+    if not capsule_pairs and not joint_pairs:
+        raise RobotError(f"robot {label!r}: no pair of bodies collided in {samples} random configurations "
+                         f"(seed {seed}); nothing to model (raise --samples if you expected some)")
+    if out_path is not None:
+        try:
+            out_path.parent.mkdir(parents=True, exist_ok=True)
+            out_path.write_text(text)
+        except OSError as exc:
+            raise InputError(f"cannot write {str(out_path)!r}: {exc}") from None
+    result.seconds = time.perf_counter() - start
+    return result
