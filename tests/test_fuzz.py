@@ -213,3 +213,62 @@ def test_model_files_edited_with_a_recomputed_checksum(tmp_path, data):
 @given(data=st.data())
 def test_long_profile_model_files(tmp_path, data):
     _check_model_file(tmp_path, data)
+
+
+# -- configs ------------------------------------------------------------------------------------
+
+def _config_tree() -> dict:
+    import tomllib
+
+    return tomllib.loads((Path(str(resources.files("hybrid_collision") / "robots")) / "solo12.toml").read_text())
+
+
+_CONFIG = _config_tree()
+_CONFIG_PATHS = [p for p, _ in _paths(_CONFIG) if p and p[0] not in ("robot",)]
+_SOLO12 = None
+
+
+def _check_config(data) -> None:
+    from hybrid_collision.config import parse_config, validate_against_robot
+
+    global _SOLO12
+    tree = json.loads(json.dumps(_CONFIG))
+    for _ in range(data.draw(st.integers(1, 3))):
+        path = data.draw(st.sampled_from(_CONFIG_PATHS))
+        try:
+            if data.draw(st.integers(0, 4)) == 0:  # drop a key or an entry
+                parent = tree
+                for key in path[:-1]:
+                    parent = parent[key]
+                del parent[path[-1]]
+            else:
+                _set(tree, path, data.draw(st.one_of(
+                    _json_values, st.floats(allow_nan=True, allow_infinity=True),
+                    st.sampled_from(["FL_UPPER_LEG", "FR_LOWER_LEG", "base_link", "FL_HAA", "FL_KFE", "nope"]))))
+        except (KeyError, IndexError, TypeError):
+            continue
+    try:
+        config = parse_config(tree, path="fuzzed.toml")
+    except HybridCollisionError:
+        return
+    if _SOLO12 is None:
+        _SOLO12 = hc.load_robot("solo12")
+    try:
+        validate_against_robot(config, _SOLO12)
+    except HybridCollisionError:
+        return
+
+
+@QUICK
+@given(data=st.data())
+def test_configs_with_any_value_anywhere(data):
+    """A config edited anywhere parses and validates against the robot, or raises the library's own
+    error naming the key — never a KeyError, TypeError or traceback from inside."""
+    _check_config(data)
+
+
+@pytest.mark.slow
+@LONG
+@given(data=st.data())
+def test_long_profile_configs(data):
+    _check_config(data)
