@@ -50,19 +50,100 @@ def temporaries(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if ".tmp" in p.name)
 
 
+def unnamed_temporaries(folder: Path) -> bool:
+    """Whether this system and ``folder``'s file system make unnamed files (Linux's O_TMPFILE,
+    named through /proc/self/fd): then atomic_output must use them."""
+    if not hasattr(os, "O_TMPFILE") or not Path("/proc/self/fd").is_dir():
+        return False
+    try:
+        os.close(os.open(folder, os.O_TMPFILE | os.O_WRONLY, 0o600))
+    except OSError:
+        return False
+    return True
+
+
 # ------------------------------------------------------------------------------- atomic writes
 def test_atomic_output_failed_block_keeps_previous_file(tmp_path):
+    procfs = Path("/proc/self/fd").is_dir()  # where this process's open temporaries can be seen
     target = atomic_write_text(tmp_path / "a.txt", "previous")
     for exc in (RuntimeError("boom"), KeyboardInterrupt()):
         with pytest.raises(type(exc)):
-            with atomic_output(target, suffix=".txt") as tmp:
-                assert tmp.parent == tmp_path and tmp.name.endswith(".txt") and tmp.is_file()
-                tmp.write_text("half-writ")
+            with atomic_output(target, suffix=".txt") as fh:
+                fh.write(b"half-writ")
+                fh.flush()
+                assert not procfs or _open_temporaries(os.getpid(), tmp_path) == [9]  # written, not in place
                 raise exc
         assert target.read_text() == "previous" and temporaries(tmp_path) == []
-    with atomic_output(target) as tmp:
-        tmp.write_text("new")
+        assert _open_temporaries(os.getpid(), tmp_path) == []  # and closed
+    with atomic_output(target) as fh:
+        fh.write(b"new")
+        fh.close()  # a caller may close the file: the content is still put in place
     assert target.read_text() == "new" and temporaries(tmp_path) == []
+    assert _open_temporaries(os.getpid(), tmp_path) == []
+
+
+def test_atomic_output_temporary_is_unnamed_on_linux(tmp_path):
+    """On Linux the temporary has no name while it is written (O_TMPFILE): a killed process leaves
+    nothing in the folder."""
+    if not unnamed_temporaries(tmp_path):
+        pytest.skip("no O_TMPFILE here")
+    with atomic_output(tmp_path / "a.bin") as fh:
+        fh.write(b"x" * 10)
+        fh.flush()
+        assert os.listdir(tmp_path) == [] and _open_temporaries(os.getpid(), tmp_path) == [10]
+    assert (tmp_path / "a.bin").read_bytes() == b"x" * 10 and os.listdir(tmp_path) == ["a.bin"]
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # zipfile's __del__ after an interrupt
+def test_interrupt_anywhere_in_a_save_is_an_interrupt(tmp_path):
+    """A Ctrl-C (SIGALRM from a timer, to the default Ctrl-C handler) at 1500 seeded moments of an
+    np.savez through atomic_output: each save ends complete or as KeyboardInterrupt — never as
+    the ValueError zipfile raises when closing an archive whose member write was interrupted —
+    and the file is the previous one or the new one, with no temporary left."""
+    import random
+
+    if not hasattr(signal, "setitimer"):
+        pytest.skip("no interval timer here")
+    target = tmp_path / "a.npz"
+    payload = {f"a{i}": np.arange(300.0) + i for i in range(8)}
+    old, new = io_bytes(payload, 0), io_bytes(payload, 1)
+    target.write_bytes(old)
+    times = []
+    for _ in range(21):
+        start = time.perf_counter()
+        with atomic_output(target) as fh:
+            np.savez(fh, v=np.array(1), **payload)
+        times.append(time.perf_counter() - start)
+    span = 1.5 * sorted(times)[10]  # past the median save: most are interrupted, some complete
+    target.write_bytes(old)
+    rng = random.Random(5)
+    previous = signal.signal(signal.SIGALRM, signal.default_int_handler)
+    outcomes = {"complete": 0, "interrupted": 0}
+    try:
+        for _ in range(1500):
+            try:
+                signal.setitimer(signal.ITIMER_REAL, rng.uniform(1e-6, span))
+                with atomic_output(target) as fh:
+                    np.savez(fh, v=np.array(1), **payload)
+                signal.setitimer(signal.ITIMER_REAL, 0)
+                outcomes["complete"] += 1
+            except KeyboardInterrupt:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+                outcomes["interrupted"] += 1
+            assert target.read_bytes() in (old, new) and os.listdir(tmp_path) == ["a.npz"]
+            target.write_bytes(old)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    assert outcomes["interrupted"] > 300 and outcomes["complete"] > 10, outcomes
+
+
+def io_bytes(payload, v):
+    import io
+
+    buf = io.BytesIO()
+    np.savez(buf, v=np.array(v), **payload)
+    return buf.getvalue()
 
 
 CHILD = textwrap.dedent("""
@@ -89,8 +170,29 @@ def _child(target: Path, n: int, fsize: int = 0) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True)
 
 
-def _written(folder: Path) -> int:
-    """Bytes in the folder's temporaries so far."""
+def _open_temporaries(pid: int, folder: Path) -> list[int]:
+    """Sizes of the files in ``folder`` that process ``pid`` has open and that are not in place:
+    unnamed (O_TMPFILE, seen in /proc as ``folder/#inode (deleted)``) or named temporaries."""
+    sizes = []
+    fds = Path(f"/proc/{pid}/fd")
+    try:
+        entries = list(fds.iterdir())
+    except (FileNotFoundError, ProcessLookupError):  # the process has ended
+        return sizes
+    for entry in entries:
+        try:
+            link = os.readlink(entry)
+            if Path(link).parent == folder and (Path(link).name.startswith("#") or ".tmp" in link):
+                sizes.append(entry.stat().st_size)
+        except (FileNotFoundError, ProcessLookupError):  # closed or ended meanwhile
+            pass
+    return sizes
+
+
+def _written(child: subprocess.Popen, folder: Path) -> int:
+    """Bytes in the child's temporaries in ``folder`` so far (its open ones, else named ones)."""
+    if Path("/proc/self/fd").is_dir():
+        return sum(_open_temporaries(child.pid, folder))
     total = 0
     for name in temporaries(folder):
         try:
@@ -100,17 +202,19 @@ def _written(folder: Path) -> int:
     return total
 
 
-def _interrupt_mid_write(target: Path, sig: int) -> tuple[subprocess.Popen, str, list[str]]:
+def _interrupt_mid_write(target: Path, sig: int) -> tuple[subprocess.Popen, str, list[str], bool]:
     """Start a child saving a large dataset over ``target``; send ``sig`` once its temporary holds
-    1 MB. Returns the child, its stderr and the temporaries left just after it ended."""
+    1 MB. Returns the child, its stderr, the temporaries left just after it ended and whether the
+    signal was sent while the temporary held 1 MB."""
     child = _child(target, 2_000_000)  # a ~160 MB file
     assert child.stdout.readline().strip() == "ready"
     deadline = time.monotonic() + 60
-    while _written(target.parent) < 2**20 and child.poll() is None and time.monotonic() < deadline:
+    while (written := _written(child, target.parent)) < 2**20 and child.poll() is None and time.monotonic() < deadline:
         time.sleep(0.0005)
+    reached = written >= 2**20 and child.poll() is None
     child.send_signal(sig)
     _, err = child.communicate(timeout=60)
-    return child, err, temporaries(target.parent)
+    return child, err, temporaries(target.parent), reached
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
@@ -118,12 +222,15 @@ def test_interrupted_dataset_save_keeps_previous_file(tmp_path, sig):
     target = save_dataset(synthetic(500, 50, seed=1), tmp_path / "ds.npz")
     before = target.read_bytes()
     for _ in range(5):  # the signal must land while the file is being written
-        child, err, left = _interrupt_mid_write(target, sig)
+        child, err, left, reached = _interrupt_mid_write(target, sig)
         if sig == signal.SIGINT and ("in _write_npz" in err or "in atomic_output" in err):
             assert "KeyboardInterrupt" in err and left == []  # the temporary is removed
             break
-        if sig == signal.SIGKILL and child.returncode == -signal.SIGKILL and left:
-            assert all(name.startswith(".ds.npz.") for name in left)  # a kill leaves only a hidden temporary
+        if sig == signal.SIGKILL and child.returncode == -signal.SIGKILL and reached:
+            if unnamed_temporaries(tmp_path):
+                assert left == []  # the temporary had no name: nothing is left behind
+            else:
+                assert all(name.startswith(".ds.npz.") for name in left)  # only a hidden temporary
             break
         target.write_bytes(before)
         for name in left:

@@ -1,9 +1,13 @@
 """Writing files and digesting their content: the one way every module saves something.
 
-A file is written to a temporary beside its target and renamed over the target only once it is
-complete (:func:`atomic_output`), so an interrupted or failed write — an exception, Ctrl-C, a
-full disk, a killed process — leaves any previous file as it was. Written files get mode
-``0o666 & ~umask``, as with ``open(path, "w")``.
+A file is written to a temporary in its target's folder and renamed over the target only once it
+is complete (:func:`atomic_output`), so an interrupted or failed write — an exception, Ctrl-C, a
+full disk, a killed process — leaves any previous file as it was. On Linux the temporary is an
+unnamed file (``O_TMPFILE``) that vanishes with the process, even one killed by SIGKILL; it gets a
+hidden name only for the two system calls that put it in place (``link`` then ``rename``).
+Elsewhere (other systems, file systems without ``O_TMPFILE``) it is a hidden named file
+``.<name>.<random>.tmp<suffix>``, removed on an exception or Ctrl-C, but left behind by a kill.
+Written files get mode ``0o666 & ~umask``, as with ``open(path, "w")``.
 """
 
 from __future__ import annotations
@@ -14,12 +18,19 @@ import json
 import os
 import secrets
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, BinaryIO, Iterator
 
 import numpy as np
 
 #: Characters of the target's name kept in its temporary's name (file names are ≤ 255 bytes).
 _NAME_KEEP = 100
+
+#: ``O_TMPFILE`` where the platform defines it (Linux), else 0: always the named temporary.
+_O_TMPFILE = getattr(os, "O_TMPFILE", 0)
+
+#: Flags of every temporary besides the write access: no newline translation (Windows), not
+#: inherited by child processes.
+_O_BINARY_CLOEXEC = getattr(os, "O_BINARY", 0) | getattr(os, "O_CLOEXEC", 0)
 
 
 def _temporary_name(path: Path, suffix: str) -> Path:
@@ -27,42 +38,92 @@ def _temporary_name(path: Path, suffix: str) -> Path:
     return path.with_name(f".{path.name[:_NAME_KEEP]}.{secrets.token_hex(8)}.tmp{suffix}")
 
 
-def _flush_to_disk(path: Path) -> None:
-    fd = os.open(path, os.O_RDWR if os.name == "nt" else os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
+def _open_unnamed(folder: Path) -> int | None:
+    """A write descriptor on a new unnamed file in ``folder`` (``O_TMPFILE``), or None where that
+    is not available: no ``O_TMPFILE`` on this system or file system, no ``/proc/self/fd`` to
+    name it by, or any other error (the named temporary then reports the folder's problem)."""
+    if not _O_TMPFILE or os.link not in os.supports_dir_fd:
+        return None
+    fd = None
+    try:  # the kernel applies the umask to 0o666, as for any new file
+        fd = os.open(folder, _O_TMPFILE | os.O_WRONLY | _O_BINARY_CLOEXEC, 0o666)
+        if os.path.exists(f"/proc/self/fd/{fd}"):
+            return fd
+    except OSError:
+        pass
+    if fd is not None:
         os.close(fd)
+    return None
 
 
 @contextlib.contextmanager
-def atomic_output(path, suffix: str = "") -> Iterator[Path]:
-    """Yield a new temporary path beside ``path`` (ending in ``suffix``) for the block to write;
-    when the block succeeds the temporary replaces ``path``, on any exception (KeyboardInterrupt
-    included) it is removed and ``path`` is left untouched. The folder must exist."""
+def atomic_output(path, suffix: str = "") -> Iterator[BinaryIO]:
+    """Yield a binary file open for writing on a new temporary in ``path``'s folder; when the
+    block succeeds the written content replaces ``path`` (flushed to disk first), on any exception
+    (KeyboardInterrupt included) the temporary is removed and ``path`` is left untouched. The
+    folder must exist. ``suffix`` ends the name of a named temporary (see the module docstring).
+    The file may be closed inside the block; the temporary stays open until it is in place."""
     path = Path(path)
-    tmp: Path | None = _temporary_name(path, suffix)
-    try:  # created inside the try: an interruption right after creating it still removes it
-        try:
-            # the kernel applies the umask to 0o666, as for any new file
-            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-        except FileExistsError:  # the random name is taken: not ours to remove
-            tmp = None
-            raise
-        yield tmp
-        _flush_to_disk(tmp)
+    folder = path.parent
+    fd: int | None = None
+    tmp: Path | None = None  # a named file of ours to remove if the block or the renaming fails
+    try:  # everything inside the try: an interruption at any point still cleans up
+        fd = _open_unnamed(folder)
+        unnamed = fd is not None
+        if not unnamed:
+            tmp = _temporary_name(path, suffix)
+            try:
+                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _O_BINARY_CLOEXEC, 0o666)
+            except FileExistsError:  # the random name is taken: not ours to remove
+                tmp = None
+                raise
+        with open(fd, "wb", closefd=False) as fh:
+            yield fh
+        os.fsync(fd)
+        if unnamed:
+            tmp = _temporary_name(path, suffix)
+            dir_fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+            try:  # /proc/self/fd/N names the unnamed file; linkat follows it to the file itself
+                os.link(f"/proc/self/fd/{fd}", tmp.name, dst_dir_fd=dir_fd, follow_symlinks=True)
+            except FileExistsError:  # the random name is taken: not ours to remove
+                tmp = None
+                raise
+            finally:
+                os.close(dir_fd)
+        fd, opened = None, fd
+        os.close(opened)  # closed before the rename, which Windows refuses on an open file
         os.replace(tmp, path)
-    except BaseException:
+        tmp = None
+    except BaseException as exc:
         if tmp is not None:
             tmp.unlink(missing_ok=True)
+        if not isinstance(exc, KeyboardInterrupt) and _interrupt_behind(exc):
+            # Ctrl-C inside a writer that then fails on its own cleanup (zipfile, under np.savez,
+            # raises ValueError closing an archive whose member write was interrupted): an interrupt
+            raise KeyboardInterrupt from exc
         raise
+    finally:
+        if fd is not None:
+            os.close(fd)
+
+
+def _interrupt_behind(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while a KeyboardInterrupt was being handled."""
+    seen = set()
+    cause = exc.__context__
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return True
+        seen.add(id(cause))
+        cause = cause.__context__
+    return False
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically (:func:`atomic_output`)."""
     path = Path(path)
-    with atomic_output(path) as tmp:
-        tmp.write_bytes(data)
+    with atomic_output(path) as fh:
+        fh.write(data)
     return path
 
 
@@ -80,8 +141,8 @@ def save_figure(fig, path, **savefig_options) -> Path:
         import matplotlib
 
         fmt = matplotlib.rcParams["savefig.format"]
-    with atomic_output(path, suffix=path.suffix) as tmp:
-        fig.savefig(tmp, format=fmt, **savefig_options)
+    with atomic_output(path, suffix=path.suffix) as fh:
+        fig.savefig(fh, format=fmt, **savefig_options)
     return path
 
 

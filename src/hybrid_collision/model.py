@@ -256,7 +256,7 @@ class HybridCollisionModel:
         meta["sha256"] = state_digest(meta, arrays)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_output(path) as tmp, open(tmp, "wb") as fh:
+        with atomic_output(path) as fh:
             np.savez(fh, meta=np.array(json.dumps(meta, allow_nan=False)), **arrays)
         return path
 
@@ -365,7 +365,7 @@ def load_model(name_or_path, *, backend: str | None = None, cache_dir=None) -> H
         if isinstance(exc, ModelFileError):
             raise
         raise ModelFileError(f"{where} is inconsistent: {exc}; rebuild it") from None
-    except (KeyError, TypeError, IndexError, ValueError) as exc:
+    except (KeyError, TypeError, IndexError, ValueError, AttributeError) as exc:
         raise ModelFileError(f"{where} is inconsistent ({type(exc).__name__}: {exc}); rebuild it") from None
 
 

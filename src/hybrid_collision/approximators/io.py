@@ -37,6 +37,8 @@ PARAMETER_BOUND = 1e8
 def approximator_from_state(meta: dict[str, Any], arrays: dict[str, np.ndarray], where: str = "file") -> Approximator:
     """Rebuild an approximator from :meth:`Approximator.to_state` output (raises ModelFileError)."""
     _ensure_registered()
+    if not isinstance(meta, dict):
+        raise ModelFileError(f"{where}: an approximator entry is {type(meta).__name__}, not a table; rebuild it")
     method = meta.get("method")
     if method not in REGISTRY:
         raise ModelFileError(
@@ -77,7 +79,7 @@ def save_approximator(approx: Approximator, path) -> Path:
     payload = dict(arrays)
     payload["meta"] = np.array(json.dumps(meta, sort_keys=True, allow_nan=False))
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
+    with atomic_output(path) as fh:
         np.savez(fh, **payload)
     return path
 

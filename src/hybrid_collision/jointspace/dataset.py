@@ -19,6 +19,7 @@ import time
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -210,10 +211,10 @@ def sample_dataset(
 
 
 # ---------------------------------------------------------------------------- file format
-def _write_npz(path: Path, arrays: dict) -> None:
+def _write_npz(fh: BinaryIO, arrays: dict) -> None:
     """An uncompressed .npz (what ``np.savez`` writes) with fixed entry dates: same arrays →
     same bytes."""
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED) as zf:
+    with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_STORED) as zf:
         for name, arr in arrays.items():
             buf = io.BytesIO()
             np.lib.format.write_array(buf, np.asarray(arr), allow_pickle=False)
@@ -355,8 +356,8 @@ def save_dataset(dataset: JointSpaceDataset, path, run_info: bool = False) -> Pa
             f"dataset not saved to {str(path)!r}: its meta is not plain JSON with finite numbers ({exc})"
         ) from None
     try:
-        with atomic_output(path) as tmp:
-            _write_npz(tmp, arrays)
+        with atomic_output(path) as fh:
+            _write_npz(fh, arrays)
     except OSError as exc:
         raise ModelFileError(
             f"cannot write dataset {str(path)!r}: {exc.strerror or exc}; check that its folder exists and is writable"
