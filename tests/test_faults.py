@@ -343,7 +343,9 @@ def _check_series(case: Case, outcomes: list[dict]):
 
 
 COMMANDS = ["sample", "build", "train", pytest.param("codegen", marks=pytest.mark.xfail(
-    strict=False, reason="codegen writes are not atomic yet"))]
+    strict=False, reason="codegen replaces its .h, .c and .json one by one (each atomically, the description "
+                         "last): a kill between them leaves new sources beside the old description, which "
+                         "load_compiled refuses by checksum — detected, but not all-old-or-all-new"))]
 
 
 @pytest.mark.parametrize("sig", SIGNALS.values(), ids=SIGNALS.keys())

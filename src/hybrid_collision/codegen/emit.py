@@ -710,6 +710,7 @@ def emit_c(
     fast_tanh: bool = True,
     info: Mapping | None = None,
     joint_names: Sequence[str] | None = None,
+    write_description: bool = True,
 ) -> GeneratedCode:
     """Write ``<prefix>.c``, ``<prefix>.h`` (and the ``<prefix>.json`` sidecar the Python loader
     reads) into ``out_dir``.
@@ -721,7 +722,9 @@ def emit_c(
     ``fast_tanh`` computes ``tanh(x)`` as ``1 − 2 / (exp(2x) + 1)`` (one ``exp``, about 4×
     faster than libm's ``tanh``; absolute error ≤ ~4 ulp of 1, saturates correctly to ±1).
     ``info`` (JSON-able) is stored in the sidecar as it is (:attr:`GeneratedCode.info`);
-    ``joint_names`` (one per entry of q) adds the table ``<p>_joint_names``.
+    ``joint_names`` (one per entry of q) adds the table ``<p>_joint_names``. Each file is replaced
+    atomically, the description last; ``write_description=False`` leaves it to the caller (who
+    adds to ``info`` first).
     """
     if precision not in PRECISIONS:
         raise ConfigError(f"precision must be one of {PRECISIONS}, got {precision!r}")
@@ -817,7 +820,8 @@ def emit_c(
         functions=tuple(specs), c_path=c_path, h_path=h_path, meta_path=meta_path, source_sha256=digest,
         info=json.loads(json.dumps(dict(info or {}), allow_nan=False)),
     )
-    atomic_write_text(meta_path, json.dumps(gen.to_json(), indent=1))
+    if write_description:  # last: sources newer than their description fail its checksum on load
+        atomic_write_text(meta_path, json.dumps(gen.to_json(), indent=1))
     return gen
 
 

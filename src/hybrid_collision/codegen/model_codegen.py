@@ -208,7 +208,7 @@ def generate_c(
     code = emit_c(
         name if name is not None else model.name, functions.as_dict(), functions.pair_names, functions.nq,
         out_dir, precision, fast_tanh=fast_tanh, info={MODEL_INFO_KEY: info},
-        joint_names=info["joint_names"] or None,
+        joint_names=info["joint_names"] or None, write_description=False,
     )
     info["emit_seconds"] = time.perf_counter() - start
     if not compile:
