@@ -201,7 +201,7 @@ def test_corrupt_missing_and_foreign_files(fitted, tmp_path):
     fitted["mlp-1"].save(path)
     raw = path.read_bytes()
     (tmp_path / "trunc.npz").write_bytes(raw[: len(raw) // 2])
-    with pytest.raises(hc.ModelFileError, match="corrupt or truncated"):
+    with pytest.raises(hc.ModelFileError, match="corrupt or not an .npz archive: unreadable or truncated"):
         load_approximator(tmp_path / "trunc.npz")
     with pytest.raises(hc.ModelFileError, match="does not exist"):
         load_approximator(tmp_path / "nope.npz")

@@ -82,3 +82,25 @@ def test_an_untouched_rewrite_still_loads(tmp_path):
     q = np.random.default_rng(0).uniform(-np.pi, np.pi, (10, 12))
     np.testing.assert_array_equal(model.evaluate(q).distances,
                                   hc.load_model("solo12", backend="numpy").evaluate(q).distances)
+
+
+@pytest.mark.parametrize("content", ["random", "pickled npz", "pickled npy"])
+def test_foreign_files_are_refused_without_advice_to_unpickle(tmp_path, content):
+    """numpy's own message invites ``allow_pickle=True`` on an untrusted file: never repeat it."""
+    from hybrid_collision.approximators.io import load_approximator
+    from hybrid_collision.jointspace.dataset import load_dataset
+
+    path = tmp_path / "foreign.npz"
+    if content == "random":
+        path.write_bytes(np.random.default_rng(0).bytes(4000))
+    elif content == "pickled npz":
+        with open(path, "wb") as fh:
+            np.savez(fh, meta=np.array([{"a": 1}], dtype=object))
+    else:
+        with open(path, "wb") as fh:
+            np.save(fh, np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    for load in (hc.load_model, load_approximator, load_dataset):
+        with pytest.raises(hc.ModelFileError) as err:
+            load(path)
+        message = str(err.value)
+        assert "foreign.npz" in message and "allow_pickle" not in message and "pickle.load" not in message, message

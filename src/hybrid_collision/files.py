@@ -157,3 +157,27 @@ def state_digest(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> str:
         h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
         h.update(a.tobytes())
     return h.hexdigest()
+
+
+def read_npz(path, what: str) -> dict[str, np.ndarray]:
+    """Every array of the ``.npz`` archive at ``path`` (never unpickled). ``what`` names the file in
+    errors (e.g. ``"model file 'x.npz'"``); what is not an archive of plain arrays — missing,
+    truncated, a lone ``.npy``, random bytes, pickled objects — raises :class:`ModelFileError`."""
+    import zipfile
+
+    from hybrid_collision.errors import ModelFileError
+
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            if not hasattr(npz, "files"):
+                raise ModelFileError(f"{what} is a single .npy array, not an .npz archive")
+            return {name: npz[name] for name in npz.files}
+    except FileNotFoundError:
+        raise ModelFileError(f"{what} not found") from None
+    except ModelFileError:
+        raise
+    except (OSError, ValueError, EOFError, KeyError, RuntimeError, zipfile.BadZipFile) as exc:
+        text = str(exc)
+        reason = ("numpy would have to unpickle it, which hybrid-collision never does for a file" if "pickle" in text
+                  else f"unreadable or truncated ({type(exc).__name__}: {text})")
+        raise ModelFileError(f"{what} is corrupt or not an .npz archive: {reason}") from None

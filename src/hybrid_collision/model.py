@@ -4,7 +4,6 @@ Jacobian row per pair (DESIGN §1, §5)."""
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -16,7 +15,7 @@ from hybrid_collision.capsules.capsule import Capsule
 from hybrid_collision.capsules.model import CapsuleModel, CapsulePair
 from hybrid_collision.config import RobotSource
 from hybrid_collision.errors import HybridCollisionError, ModelFileError
-from hybrid_collision.files import atomic_output, state_digest
+from hybrid_collision.files import atomic_output, read_npz, state_digest
 from hybrid_collision.result import CollisionResult
 
 MODEL_FORMAT = "hybrid-collision/model"
@@ -286,13 +285,9 @@ def builtin_models() -> list[str]:
 def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
     where = f"model file {str(path)!r}"
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in npz.files}
-    except FileNotFoundError:
-        raise ModelFileError(f"{where} not found") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise ModelFileError(f"{where} is corrupt or not a model file ({exc}); rebuild it with "
-                             "`hybrid-collision build ROBOT -o FILE`") from None
+        arrays = read_npz(path, where)
+    except ModelFileError as exc:
+        raise ModelFileError(f"{exc}; rebuild it with `hybrid-collision build ROBOT -o FILE`") from None
     if "meta" not in arrays:
         raise ModelFileError(f"{where} has no 'meta' entry: not a hybrid-collision model")
     try:

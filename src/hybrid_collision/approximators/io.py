@@ -8,7 +8,6 @@ mixed-up file is refused with :class:`~hybrid_collision.errors.ModelFileError`.
 from __future__ import annotations
 
 import json
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +16,7 @@ import numpy as np
 from hybrid_collision.approximators.base import REGISTRY, Approximator
 from hybrid_collision.approximators.features import FeatureMap, check_box_periodic
 from hybrid_collision.errors import ConfigError, InputError, ModelFileError
-from hybrid_collision.files import atomic_output, state_digest
+from hybrid_collision.files import atomic_output, read_npz, state_digest
 from hybrid_collision.validation import is_finite_real
 
 FORMAT = "hybrid-collision/approximator"
@@ -89,13 +88,7 @@ def read_state(path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     path = Path(path)
     if not path.is_file():
         raise ModelFileError(f"approximator file {str(path)!r} does not exist")
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            contents = {name: npz[name] for name in npz.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
-        raise ModelFileError(
-            f"{str(path)!r} is not a readable approximator file (corrupt or truncated .npz: {exc})"
-        ) from None
+    contents = read_npz(path, f"approximator file {str(path)!r}")
     where = repr(str(path))
     if "meta" not in contents:
         raise ModelFileError(f"{where} has no 'meta' entry: not an approximator file written by hybrid-collision")

@@ -24,7 +24,7 @@ from typing import BinaryIO
 import numpy as np
 
 from hybrid_collision.errors import InputError, ModelFileError
-from hybrid_collision.files import atomic_output, state_digest
+from hybrid_collision.files import atomic_output, read_npz, state_digest
 from hybrid_collision.jointspace.box import JointBox
 from hybrid_collision.jointspace.grid import JointSpaceGrid, grid_axes, grid_points, surface_coverage
 from hybrid_collision.jointspace.oracle import CHUNK_SIZE, CollisionOracle
@@ -380,14 +380,9 @@ def load_dataset(path) -> JointSpaceDataset:
     if not path.is_file():
         raise ModelFileError(f"dataset file not found: {str(path)!r}; check the path")
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            if not hasattr(npz, "files"):
-                raise _fail(path, "it is a single .npy array, not an .npz archive")
-            raw = {name: npz[name] for name in npz.files}
-    except ModelFileError:
-        raise
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, RuntimeError) as exc:
-        raise _fail(path, f"unreadable or truncated archive ({type(exc).__name__}: {exc})") from None
+        raw = read_npz(path, "it")
+    except ModelFileError as exc:
+        raise _fail(path, str(exc)) from None
     if "meta" not in raw:
         raise _fail(path, "no 'meta' entry")
     try:
