@@ -342,10 +342,7 @@ def _check_series(case: Case, outcomes: list[dict]):
         print(f"{case.name}: no write seen open during the measured run (too fast to poll): no kill at the write")
 
 
-COMMANDS = ["sample", "build", "train", pytest.param("codegen", marks=pytest.mark.xfail(
-    strict=False, reason="codegen replaces its .h, .c and .json one by one (each atomically, the description "
-                         "last): a kill between them leaves new sources beside the old description, which "
-                         "load_compiled refuses by checksum — detected, but not all-old-or-all-new"))]
+COMMANDS = ["sample", "build", "train", "codegen"]
 
 
 @pytest.mark.parametrize("sig", SIGNALS.values(), ids=SIGNALS.keys())

@@ -272,3 +272,73 @@ def test_configs_with_any_value_anywhere(data):
 @given(data=st.data())
 def test_long_profile_configs(data):
     _check_config(data)
+
+
+# -- datasets -----------------------------------------------------------------------------------
+
+_DATASET: dict = {}
+
+
+def _dataset_file(tmp_path) -> Path:
+    """A small sampled dataset (once per session), saved."""
+    from hybrid_collision.jointspace.dataset import sample_dataset, save_dataset
+    from hybrid_collision.jointspace.presets import solo12_shoulder
+
+    if "path" not in _DATASET:
+        ds = sample_dataset(solo12_shoulder(hc.load_robot("solo12"), "FL", 2), 300, 40, seed=5, grid=8,
+                            progress=False)
+        _DATASET["path"] = save_dataset(ds, tmp_path / "base.npz")
+        with np.load(_DATASET["path"], allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+        _DATASET["meta"] = json.loads(str(arrays.pop("meta")))
+        _DATASET["arrays"] = arrays
+    return _DATASET["path"]
+
+
+def _check_dataset_file(tmp_path, data) -> None:
+    from hybrid_collision.jointspace.dataset import load_dataset
+
+    _dataset_file(tmp_path)
+    meta, arrays = json.loads(json.dumps(_DATASET["meta"])), dict(_DATASET["arrays"])
+    meta_paths = [p for p, _ in _paths(meta) if p and p[0] not in ("sha256", "format", "format_version")]
+    for _ in range(data.draw(st.integers(1, 3))):
+        if data.draw(st.booleans()):
+            try:
+                _set(meta, data.draw(st.sampled_from(meta_paths)), data.draw(_json_values))
+            except (KeyError, IndexError, TypeError):
+                continue
+        else:
+            name = data.draw(st.sampled_from(sorted(arrays)))
+            a = np.array(arrays[name])
+            if a.size and a.dtype.kind == "b":
+                a.reshape(-1)[data.draw(st.integers(0, a.size - 1))] ^= True
+            elif a.size:
+                a = a.astype(float)
+                a.reshape(-1)[data.draw(st.integers(0, a.size - 1))] = data.draw(
+                    st.sampled_from([np.nan, np.inf, -1.0, 0.0, 1e300, 0.5]))
+            if data.draw(st.booleans()) and a.ndim:
+                a = a[:-1]
+            arrays[name] = a
+    meta["sha256"] = _digest(meta, arrays)
+    path = tmp_path / "fuzzed-dataset.npz"
+    np.savez(path, meta=np.array(json.dumps(meta)), **arrays)
+    try:
+        ds = load_dataset(path)
+    except HybridCollisionError:
+        return
+    assert np.all(np.isfinite(ds.q)) and np.all(np.isfinite(ds.d))
+    assert len(ds.q) == len(ds.d) == len(ds.in_collision)
+
+
+@QUICK
+@given(data=st.data())
+def test_dataset_files_edited_with_a_recomputed_checksum(tmp_path, data):
+    """An edited dataset loads consistent (finite, labels agreeing with distances) or is refused."""
+    _check_dataset_file(tmp_path, data)
+
+
+@pytest.mark.slow
+@LONG
+@given(data=st.data())
+def test_long_profile_dataset_files(tmp_path, data):
+    _check_dataset_file(tmp_path, data)

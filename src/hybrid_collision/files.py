@@ -181,3 +181,30 @@ def read_npz(path, what: str) -> dict[str, np.ndarray]:
         reason = ("numpy would have to unpickle it, which hybrid-collision never does for a file" if "pickle" in text
                   else f"unreadable or truncated ({type(exc).__name__}: {text})")
         raise ModelFileError(f"{what} is corrupt or not an .npz archive: {reason}") from None
+
+
+@contextlib.contextmanager
+def uninterrupted():
+    """Defer SIGINT and SIGTERM while a few writes complete together (e.g. the files of one build):
+    a signal that arrives meanwhile is handled, as it would have been, on exit. Only the main
+    thread can install handlers; elsewhere this defers nothing."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+    names = [s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None)) if s is not None]
+    previous = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in names}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        for signum in pending[:1]:
+            handler = previous[signum]
+            if callable(handler):
+                handler(signum, None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)

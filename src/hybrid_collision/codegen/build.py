@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hybrid_collision.errors import HybridCollisionError
+from hybrid_collision.files import atomic_write_bytes
 
 #: The flags the generated code must pass (DESIGN §8).
 STRICT_FLAGS = ("-std=c89", "-pedantic-errors", "-Wall", "-Wextra", "-Werror")
@@ -84,26 +85,30 @@ def compile_c(
     out_dir = Path(out_dir) if out_dir is not None else c_path.parent
     out_dir.mkdir(parents=True, exist_ok=True)
     compiler = find_compiler(cc)
-    flags = list(STRICT_FLAGS if strict else ()) + list(opt_flags) + list(extra_flags)
-    flags += ["-fPIC", "-shared", f"-I{c_path.parent}"]
+    flags = list(STRICT_FLAGS if strict else ()) + list(opt_flags) + list(extra_flags) + ["-fPIC", "-shared"]
     h_path = c_path.with_suffix(".h")
     digest = hashlib.sha256()
     digest.update(c_path.read_bytes())
     if h_path.is_file():
         digest.update(h_path.read_bytes())
-    digest.update("\0".join([compiler] + flags).encode())
+    digest.update("\0".join([compiler] + flags).encode())  # not the -I folder: the header is hashed
+    flags.append(f"-I{c_path.parent}")
     suffix = ".dll" if os.name == "nt" else (".dylib" if os.uname().sysname == "Darwin" else ".so")
     library = out_dir / f"lib{c_path.stem}_{digest.hexdigest()[:12]}{suffix}"
     cmd = [compiler] + flags
     if library.is_file():
         return BuildResult(library=library, command=tuple(cmd), seconds=0.0)
-    fd, tmp = tempfile.mkstemp(prefix=f".{c_path.stem}_", suffix=suffix, dir=out_dir)
+    # the compiler writes beside the sources; the library then lands in out_dir atomically
+    fd, tmp = tempfile.mkstemp(prefix=f".{c_path.stem}_", suffix=suffix, dir=c_path.parent)
     os.close(fd)
     cmd = cmd + ["-o", tmp, str(c_path), "-lm"]
     start = time.perf_counter()
     try:
         run_compiler(cmd, f"compiling {c_path.name}", timeout)
-        os.replace(tmp, library)
+        if out_dir.resolve() == c_path.parent.resolve():
+            os.replace(tmp, library)
+        else:
+            atomic_write_bytes(library, Path(tmp).read_bytes())  # dlopen needs no exec bit
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)

@@ -13,6 +13,7 @@ import ctypes
 import dataclasses
 import hashlib
 import json
+import tempfile
 import time
 from pathlib import Path
 
@@ -23,7 +24,7 @@ from hybrid_collision.codegen.emit import PRECISIONS, GeneratedCode, emit_c
 from hybrid_collision.codegen.loader import CompiledModel
 from hybrid_collision.codegen.model_function import ModelFunctions, build_model_functions
 from hybrid_collision.errors import ConfigError, InputError, ModelFileError
-from hybrid_collision.files import atomic_write_text
+from hybrid_collision.files import atomic_write_bytes, atomic_write_text, uninterrupted
 from hybrid_collision.result import CollisionResult
 from hybrid_collision.validation import as_finite_array, checked_out
 
@@ -166,11 +167,14 @@ def _model_info(model, functions: ModelFunctions, seconds: float) -> dict:
     }
 
 
-def _command(build) -> list[str]:
-    """The compiler command with the library's final name (it is written to a temporary name)."""
+def _command(build, scratch=None, out_dir=None) -> list[str]:
+    """The compiler command with the library's final name and the sources' final folder (it ran on
+    a temporary name, on sources in ``scratch``)."""
     cmd = list(build.command)
     if "-o" in cmd:
         cmd[cmd.index("-o") + 1] = str(build.library)
+    if scratch is not None:
+        cmd = [c.replace(str(scratch), str(out_dir)) for c in cmd]
     return cmd
 
 
@@ -197,42 +201,57 @@ def generate_c(
     :class:`GeneratedCode` description. ``name`` overrides the model name (the C prefix is its
     sanitised form). Timings: ``.generation["symbolic_seconds"]``, ``["emit_seconds"]``,
     ``["compile_seconds"]`` of the returned object (``.info[...]`` of a GeneratedCode); an
-    identical library already in ``out_dir`` is reused (``["compile_reused"]``, 0 s)."""
+    identical library already in ``out_dir`` is reused (``["compile_reused"]``, 0 s). The files are
+    generated and compiled in a scratch folder and then replaced in ``out_dir`` (each atomically,
+    the description last, with SIGINT/SIGTERM deferred meanwhile): an interrupted run leaves the
+    previous files; only a SIGKILL in the microseconds between those replacements can leave new
+    sources beside the old description, whose checksum then refuses to load them."""
     if precision not in PRECISIONS:
         raise ConfigError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     functions = build_model_functions(model)
     symbolic = time.perf_counter() - start
     info = _model_info(model, functions, symbolic)
-    start = time.perf_counter()
-    code = emit_c(
-        name if name is not None else model.name, functions.as_dict(), functions.pair_names, functions.nq,
-        out_dir, precision, fast_tanh=fast_tanh, info={MODEL_INFO_KEY: info},
-        joint_names=info["joint_names"] or None, write_description=False,
-    )
-    info["emit_seconds"] = time.perf_counter() - start
-    if not compile:
-        # still prove the files compile (strict flags, no object written) where a compiler exists
-        try:
-            compiler = find_compiler(cc)
-        except CompileError:
-            info["syntax_checked"] = False
-        else:
-            check_strict(code.c_path, cc=compiler)
-            info["syntax_checked"] = True
-        code = dataclasses.replace(code, info={MODEL_INFO_KEY: info})
+    # everything is generated and checked in a scratch folder; out_dir only ever sees finished
+    # files, replaced one by one (each atomically), the description last
+    with tempfile.TemporaryDirectory(prefix="hc_codegen_") as scratch:
+        start = time.perf_counter()
+        staged = emit_c(
+            name if name is not None else model.name, functions.as_dict(), functions.pair_names, functions.nq,
+            scratch, precision, fast_tanh=fast_tanh, info={MODEL_INFO_KEY: info},
+            joint_names=info["joint_names"] or None, write_description=False,
+        )
+        info["emit_seconds"] = time.perf_counter() - start
+        build = None
+        if compile:
+            build = compile_c(staged.c_path, out_dir, cc=cc, opt_flags=opt_flags, extra_flags=extra_flags,
+                              strict=True)
+            info.update(
+                library=build.library.name,
+                compile_seconds=build.seconds,
+                compile_reused=build.seconds == 0.0,  # an identical library was already in out_dir
+                compile_command=_command(build, scratch, out_dir),
+            )
+        else:  # still prove the files compile (strict flags, no object written) where a compiler exists
+            try:
+                compiler = find_compiler(cc)
+            except CompileError:
+                info["syntax_checked"] = False
+            else:
+                check_strict(staged.c_path, cc=compiler)
+                info["syntax_checked"] = True
+        code = dataclasses.replace(
+            staged, c_path=out_dir / staged.c_path.name, h_path=out_dir / staged.h_path.name,
+            meta_path=out_dir / staged.meta_path.name, info={MODEL_INFO_KEY: info},
+        )
+        sources = {code.h_path: staged.h_path.read_bytes(), code.c_path: staged.c_path.read_bytes()}
+    with uninterrupted():  # Ctrl-C lands before or after all three, not between
+        for target, content in sources.items():
+            atomic_write_bytes(target, content)
         _write_description(code)
-        return code
-    build = compile_c(code.c_path, out_dir, cc=cc, opt_flags=opt_flags, extra_flags=extra_flags, strict=True)
-    info.update(
-        library=build.library.name,
-        compile_seconds=build.seconds,
-        compile_reused=build.seconds == 0.0,  # an identical library was already in out_dir
-        compile_command=_command(build),
-    )
-    code = dataclasses.replace(code, info={MODEL_INFO_KEY: info})
-    _write_description(code)
-    return CompiledCollisionModel(build.library, code)
+    return code if build is None else CompiledCollisionModel(build.library, code)
 
 
 def _sources_digest(code: GeneratedCode) -> str:
