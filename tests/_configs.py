@@ -7,6 +7,30 @@ from hybrid_collision.config import parse_config
 from hybrid_collision.jointspace.symmetry import LEG_SIGNS
 
 
+def solo12_toml_head(name: str) -> str:
+    """The head of a Solo12 TOML config named ``name``: the robot and the paper's gains and limit."""
+    return f"""
+format_version = 1
+name = "{name}"
+
+[robot]
+example_robot_data = "solo12"
+
+[controller]
+torque_limit = 2.7
+
+[controller.capsule]
+d0 = 0.05
+ke = 60.0
+kv = 0.0
+
+[controller.joint_space]
+d0 = 0.2
+ke = 20.0
+kv = 0.0
+"""
+
+
 def builtin_dict(name: str) -> dict:
     return tomllib.loads((resources.files("hybrid_collision") / "robots" / f"{name}.toml").read_text())
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from _configs import solo12_toml_head
 
 import hybrid_collision as hc
 
@@ -31,26 +32,7 @@ CAPSULE_PAIRS = [("FL_LOWER_LEG", "FR_LOWER_LEG"), ("HL_LOWER_LEG", "HR_LOWER_LE
 LEARNED = "base_link:FL_UPPER_LEG"
 PAIR_NAMES = [f"{a}:{b}" for a, b in CAPSULE_PAIRS] + [LEARNED]
 
-TINY_TOML = """
-format_version = 1
-name = "tiny_solo"
-
-[robot]
-example_robot_data = "solo12"
-
-[controller]
-torque_limit = 2.7
-
-[controller.capsule]
-d0 = 0.05
-ke = 60.0
-kv = 0.0
-
-[controller.joint_space]
-d0 = 0.2
-ke = 20.0
-kv = 0.0
-""" + "".join(f'\n[[capsule_pairs]]\na = "{a}"\nb = "{b}"\n' for a, b in CAPSULE_PAIRS) + """
+TINY_TOML = solo12_toml_head("tiny_solo") + "".join(f'\n[[capsule_pairs]]\na = "{a}"\nb = "{b}"\n' for a, b in CAPSULE_PAIRS) + """
 [[joint_space_pairs]]
 bodies_a = ["base_link"]
 bodies_b = ["FL_UPPER_LEG"]

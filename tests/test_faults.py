@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _configs import solo12_toml_head
 
 import hybrid_collision as hc
 from hybrid_collision.approximators.io import load_approximator
@@ -45,26 +46,7 @@ pytestmark = pytest.mark.skipif(not Path("/proc/self/fd").is_dir() or not hasatt
 PAIR = "base_link:FL_UPPER_LEG"
 
 #: A tiny config for ``build``: one capsule pair and one small learned pair (a few seconds).
-TINY_TOML = """
-format_version = 1
-name = "fault_solo"
-
-[robot]
-example_robot_data = "solo12"
-
-[controller]
-torque_limit = 2.7
-
-[controller.capsule]
-d0 = 0.05
-ke = 60.0
-kv = 0.0
-
-[controller.joint_space]
-d0 = 0.2
-ke = 20.0
-kv = 0.0
-
+TINY_TOML = solo12_toml_head("fault_solo") + """
 [[capsule_pairs]]
 a = "FL_LOWER_LEG"
 b = "FR_LOWER_LEG"
