@@ -52,3 +52,12 @@ def small_config(name: str = "solo12", *, n_random=3000, n_surface=600, grid=40,
         pairs.append(pair)
     data["joint_space_pairs"] = pairs
     return parse_config(data)
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` of a child that is sent SIGINT: restore the default disposition, which a shell
+    sets to "ignore" for background jobs and children inherit (Python then never raises
+    KeyboardInterrupt)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

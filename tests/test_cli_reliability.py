@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _configs import default_sigint
 
 import hybrid_collision as hc
 from hybrid_collision.cli import main
@@ -117,7 +118,7 @@ def test_ctrl_c_exits_130_without_traceback(tmp_path):
     out = tmp_path / "x.npz"
     proc = subprocess.Popen([sys.executable, "-m", "hybrid_collision", "sample", "solo12", "--pair", PAIR,
                              "-o", str(out), "--random", "200000", "--json"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
     time.sleep(3)  # past start-up (imports), well inside the sampling
     assert proc.poll() is None, proc.communicate()
     proc.send_signal(signal.SIGINT)

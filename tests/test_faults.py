@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _configs import solo12_toml_head
+from _configs import default_sigint, solo12_toml_head
 
 import hybrid_collision as hc
 from hybrid_collision.approximators.io import load_approximator
@@ -198,7 +198,7 @@ def kill_once(case: Case, sig: int, delay: float | None = None, write: int | Non
     soon as it holds its ``write``-th output file open (1 = the first). Check what it left and
     restore the previous outputs. Returns what happened."""
     child = subprocess.Popen([*COMMAND, *map(str, case.argv)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             text=True)
+                             text=True, preexec_fn=default_sigint)
     start = time.monotonic()
     caught = None
     if write is not None:

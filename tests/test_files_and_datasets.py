@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _configs import default_sigint
 
 import hybrid_collision as hc
 from hybrid_collision.approximators.features import check_box_periodic
@@ -167,7 +168,7 @@ CHILD = textwrap.dedent("""
 def _child(target: Path, n: int, fsize: int = 0) -> subprocess.Popen:
     script = CHILD.format(here=str(HERE), fsize=fsize, n=n)
     return subprocess.Popen([sys.executable, "-c", script, str(target)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
 
 
 def _open_temporaries(pid: int, folder: Path) -> list[int]:
