@@ -31,6 +31,27 @@ kv = 0.0
 """
 
 
+#: A tiny learned pair for end-to-end runs: the FL shoulder, 400 + 80 samples, a [4,4,1] network
+#: trained briefly (a build of a few seconds).
+TINY_FL_SHOULDER_TOML = """
+[[joint_space_pairs]]
+bodies_a = ["base_link"]
+bodies_b = ["FL_UPPER_LEG"]
+joints = ["FL_HAA", "FL_HFE"]
+n_random = 400
+n_surface = 80
+grid = 20
+
+[joint_space_pairs.approximator]
+method = "mlp"
+hidden = [4]
+max_iter = 100
+refine_rounds = 0
+tune_iter = 50
+calibration = { search = false }
+"""
+
+
 def builtin_dict(name: str) -> dict:
     return tomllib.loads((resources.files("hybrid_collision") / "robots" / f"{name}.toml").read_text())
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from _configs import solo12_toml_head
+from _configs import TINY_FL_SHOULDER_TOML, solo12_toml_head
 
 import hybrid_collision as hc
 
@@ -32,23 +32,7 @@ CAPSULE_PAIRS = [("FL_LOWER_LEG", "FR_LOWER_LEG"), ("HL_LOWER_LEG", "HR_LOWER_LE
 LEARNED = "base_link:FL_UPPER_LEG"
 PAIR_NAMES = [f"{a}:{b}" for a, b in CAPSULE_PAIRS] + [LEARNED]
 
-TINY_TOML = solo12_toml_head("tiny_solo") + "".join(f'\n[[capsule_pairs]]\na = "{a}"\nb = "{b}"\n' for a, b in CAPSULE_PAIRS) + """
-[[joint_space_pairs]]
-bodies_a = ["base_link"]
-bodies_b = ["FL_UPPER_LEG"]
-joints = ["FL_HAA", "FL_HFE"]
-n_random = 400
-n_surface = 80
-grid = 20
-
-[joint_space_pairs.approximator]
-method = "mlp"
-hidden = [4]
-max_iter = 100
-refine_rounds = 0
-tune_iter = 50
-calibration = { search = false }
-"""
+TINY_TOML = solo12_toml_head("tiny_solo") + "".join(f'\n[[capsule_pairs]]\na = "{a}"\nb = "{b}"\n' for a, b in CAPSULE_PAIRS) + TINY_FL_SHOULDER_TOML
 
 
 def run_cli(*argv):

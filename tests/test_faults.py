@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _configs import default_sigint, solo12_toml_head
+from _configs import TINY_FL_SHOULDER_TOML, default_sigint, solo12_toml_head
 
 import hybrid_collision as hc
 from hybrid_collision.approximators.io import load_approximator
@@ -51,22 +51,7 @@ TINY_TOML = solo12_toml_head("fault_solo") + """
 a = "FL_LOWER_LEG"
 b = "FR_LOWER_LEG"
 
-[[joint_space_pairs]]
-bodies_a = ["base_link"]
-bodies_b = ["FL_UPPER_LEG"]
-joints = ["FL_HAA", "FL_HFE"]
-n_random = 400
-n_surface = 80
-grid = 20
-
-[joint_space_pairs.approximator]
-method = "mlp"
-hidden = [4]
-max_iter = 100
-refine_rounds = 0
-tune_iter = 50
-calibration = { search = false }
-"""
+""" + TINY_FL_SHOULDER_TOML
 
 SIGNALS = {"SIGINT": signal.SIGINT, "SIGKILL": signal.SIGKILL}
 #: Exit codes of a run that got the signal (or finished first: 0). SIGINT: 130 from the CLI's
