@@ -186,7 +186,10 @@ def _check_model_file(tmp_path, data) -> None:
             if data.draw(st.booleans()) and a.ndim:
                 a = a[:-1]
             arrays[name] = a
-    meta["sha256"] = _digest(meta, arrays)
+    try:
+        meta["sha256"] = _digest(meta, arrays)
+    except TypeError:  # an edit mixed int and text keys in one table: no JSON file can hold that
+        return
     path = tmp_path / "fuzzed.npz"
     np.savez(path, meta=np.array(json.dumps(meta)), **arrays)
     try:
@@ -319,7 +322,10 @@ def _check_dataset_file(tmp_path, data) -> None:
             if data.draw(st.booleans()) and a.ndim:
                 a = a[:-1]
             arrays[name] = a
-    meta["sha256"] = _digest(meta, arrays)
+    try:
+        meta["sha256"] = _digest(meta, arrays)
+    except TypeError:  # an edit mixed int and text keys in one table: no JSON file can hold that
+        return
     path = tmp_path / "fuzzed-dataset.npz"
     np.savez(path, meta=np.array(json.dumps(meta)), **arrays)
     try:
