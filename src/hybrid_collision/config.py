@@ -30,12 +30,13 @@ class RobotSource:
     urdf: str | None = None
     srdf: str | None = None
     package_dirs: tuple[str, ...] = ()
+    geometry: str = "urdf"  # example-robot-data: "urdf" (the URDF's own geometry) or "loader"
 
     def load(self):
         from hybrid_collision.robot import load_robot
 
         if self.example_robot_data is not None:
-            return load_robot(self.example_robot_data)
+            return load_robot(self.example_robot_data, geometry=self.geometry)
         return load_robot(urdf=self.urdf, srdf=self.srdf, package_dirs=list(self.package_dirs) or None)
 
 
@@ -181,11 +182,18 @@ def _gains(table: dict, defaults: dict, where: str) -> Gains:
 
 def _robot_source(table: dict, base: Path | None) -> RobotSource:
     where = "[robot]"
-    _reject_unknown(table, {"example_robot_data", "urdf", "srdf", "package_dirs"}, where)
+    _reject_unknown(table, {"example_robot_data", "urdf", "srdf", "package_dirs", "geometry"}, where)
     erd = _get(table, "example_robot_data", str, where)
     urdf = _get(table, "urdf", str, where)
     if (erd is None) == (urdf is None):
         raise ConfigError("[robot] needs exactly one of example_robot_data = NAME or urdf = PATH")
+    geometry = _get(table, "geometry", str, where, default="urdf")
+    if geometry not in ("urdf", "loader"):
+        raise ConfigError(f'[robot].geometry must be "urdf" (the URDF\'s own collision geometry) or "loader" '
+                          f"(example-robot-data's, checked against the URDF), got {geometry!r}")
+    if geometry != "urdf" and erd is None:
+        raise ConfigError('[robot].geometry = "loader" applies to example_robot_data robots only; '
+                          "a URDF robot's geometry is its URDF's")
 
     def resolve(p: str | None) -> str | None:
         if p is None:
@@ -201,6 +209,7 @@ def _robot_source(table: dict, base: Path | None) -> RobotSource:
         urdf=resolve(urdf),
         srdf=resolve(_get(table, "srdf", str, where)),
         package_dirs=tuple(resolve(d) for d in dirs),
+        geometry=geometry,
     )
 
 

@@ -121,15 +121,12 @@ def resolve_options(method: str, options: dict | None) -> dict:
 def dataset_oracle(dataset):
     """Exact collision check ``q (N, k) → bool (N,)`` rebuilt from a dataset's ``meta`` (robot
     source, bodies, joints, box, rest pose), for the calibration search."""
-    from hybrid_collision.robot import load_robot
+    from hybrid_collision.robot import load_robot_from_source
 
     meta = dataset.meta
     try:
         source = meta["source"]
-        if "example_robot_data" in source:
-            robot = load_robot(source["example_robot_data"])
-        else:
-            robot = load_robot(urdf=source["urdf"], srdf=source.get("srdf"), package_dirs=source.get("package_dirs"))
+        robot = load_robot_from_source(source)
         pair = JointSpacePair(robot, list(meta["bodies_a"]), list(meta["bodies_b"]), list(meta["joints"]),
                               box=np.array(meta["box"]), q_rest=np.array(meta["q_rest"]), name=meta["pair"])
     except KeyError as exc:

@@ -371,7 +371,7 @@ _ROBOT_FILE_SUFFIXES = {"urdf": (".urdf", ".xml"), "srdf": (".srdf", ".xml")}
 def _robot_source(entry, where: str) -> RobotSource:
     """The model file's robot entry, checked like a config's ``[robot]``: an example-robot-data name,
     or a URDF (+ SRDF) that is a regular file with the usual suffix, and package folders."""
-    if not isinstance(entry, dict) or not set(entry) <= {"example_robot_data", "urdf", "srdf", "package_dirs"}:
+    if not isinstance(entry, dict) or not set(entry) <= {"example_robot_data", "urdf", "srdf", "package_dirs", "geometry"}:
         raise ModelFileError(f"{where}: its robot entry {entry!r} is not a robot source; rebuild the model")
     erd, urdf = entry.get("example_robot_data"), entry.get("urdf")
     if (erd is None) == (urdf is None):
@@ -388,4 +388,9 @@ def _robot_source(entry, where: str) -> RobotSource:
         raise ModelFileError(f"{where}: its robot package_dirs {dirs!r} are not folders here; rebuild the model")
     if erd is not None and not isinstance(erd, str):
         raise ModelFileError(f"{where}: its robot name {erd!r} is not a string")
-    return RobotSource(example_robot_data=erd, urdf=urdf, srdf=entry.get("srdf"), package_dirs=tuple(dirs))
+    geometry = entry.get("geometry", "urdf")
+    if geometry not in ("urdf", "loader") or (geometry != "urdf" and erd is None):
+        raise ModelFileError(f"{where}: its robot geometry {geometry!r} is not \"urdf\" or (example-robot-data "
+                             "only) \"loader\"; rebuild the model")
+    return RobotSource(example_robot_data=erd, urdf=urdf, srdf=entry.get("srdf"), package_dirs=tuple(dirs),
+                       geometry=geometry)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from hybrid_collision.errors import RobotError
+from hybrid_collision.geometry_check import geometry_differences
 from hybrid_collision.validation import as_finite_array
 
 #: Joint types the collision model and the code generator support (1 configuration = 1 velocity).
@@ -256,9 +258,20 @@ def srdf_adjacent_links(srdf) -> tuple[tuple[str, str], ...]:
     )
 
 
-def _from_example_robot_data(name: str) -> tuple[pin.Model, pin.GeometryModel, dict, str | None]:
+#: Where an example-robot-data robot's collision geometry comes from: its URDF, read by Pinocchio's
+#: URDF geometry builder (the default), or the loader's own model (checked against the URDF first).
+GEOMETRY_SOURCES = ("urdf", "loader")
+
+
+class GeometryWarning(UserWarning):
+    """A loader's collision geometry differs from its URDF's and is used because it was asked for."""
+
+
+def _from_example_robot_data(name: str, geometry: str = "urdf") -> tuple[pin.Model, pin.GeometryModel, dict, str | None]:
     import example_robot_data as erd
 
+    if geometry not in GEOMETRY_SOURCES:
+        raise RobotError(f"geometry must be one of {', '.join(map(repr, GEOMETRY_SOURCES))}, got {geometry!r}")
     try:
         loaded = erd.robots_loader.loader(name)
     except ValueError as exc:
@@ -268,7 +281,28 @@ def _from_example_robot_data(name: str) -> tuple[pin.Model, pin.GeometryModel, d
             f"(e.g. solo12, talos, panda, ur5) or load_robot(urdf=..., srdf=...). ({exc})"
         ) from None
     srdf = loaded.srdf_path if loaded.srdf_path and Path(loaded.srdf_path).is_file() else None
-    return loaded.robot.model, loaded.robot.collision_model, {"example_robot_data": name}, srdf
+    source: dict = {"example_robot_data": name}
+    model, geom = loaded.robot.model, loaded.robot.collision_model
+    description = str(getattr(loaded, "df_path", ""))
+    if description.lower().endswith(".urdf") and Path(description).is_file():
+        own = pin.buildGeomFromUrdf(model, description, pin.GeometryType.COLLISION,
+                                    package_dirs=[str(Path(loaded.model_path) / ".." / "..")])
+        differences = geometry_differences(model, own, geom)
+        if differences and geometry == "urdf":
+            own.addAllCollisionPairs()
+            if srdf is not None:
+                pin.removeCollisionPairs(model, own, srdf)
+            geom = own
+        elif differences:
+            warnings.warn(
+                f"example-robot-data's {name!r} loader edits the collision geometry of its URDF "
+                f"({len(differences)} differences, first: {differences[0]}); using the loader's geometry "
+                "as asked (geometry = \"urdf\" uses the URDF's own)", GeometryWarning, stacklevel=3)
+        if geometry != "urdf":
+            source["geometry"] = geometry
+        if differences:
+            source["loader_geometry_differences"] = differences
+    return model, geom, source, srdf
 
 
 def _from_urdf(urdf, srdf, package_dirs) -> tuple[pin.Model, pin.GeometryModel, dict, str | None]:
@@ -300,15 +334,20 @@ def _from_urdf(urdf, srdf, package_dirs) -> tuple[pin.Model, pin.GeometryModel, 
     return model, geom, source, None if srdf is None else str(srdf)
 
 
-def load_robot(name: str | None = None, *, urdf=None, srdf=None, package_dirs=None) -> Robot:
+def load_robot(name: str | None = None, *, urdf=None, srdf=None, package_dirs=None,
+               geometry: str = "urdf") -> Robot:
     """Load a robot by example-robot-data name, or from a URDF (+ optional SRDF, package dirs).
 
-    The result is the fixed-base robot: a free-flyer root joint is removed.
+    The result is the fixed-base robot: a free-flyer root joint is removed. ``geometry``
+    (example-robot-data only): ``"urdf"`` takes the collision geometry from the robot's URDF as
+    Pinocchio's builder reads it; ``"loader"`` keeps the loader's, with a :class:`GeometryWarning`
+    when it differs from the URDF's. The differences, if any, are in
+    ``robot.source["loader_geometry_differences"]``.
     """
     if (name is None) == (urdf is None):
         raise RobotError("give either a robot name (e.g. 'solo12') or urdf=PATH, not both or neither")
     if name is not None:
-        model, geom, source, srdf_path = _from_example_robot_data(name)
+        model, geom, source, srdf_path = _from_example_robot_data(name, geometry)
         label = name
     else:
         model, geom, source, srdf_path = _from_urdf(urdf, srdf, package_dirs)
@@ -319,3 +358,10 @@ def load_robot(name: str | None = None, *, urdf=None, srdf=None, package_dirs=No
     adjacent = srdf_adjacent_links(srdf_path) if srdf_path is not None else ()
     return Robot(name=label, model=fixed, collision_model=fixed_geom, full_nq=full_nq, source=source,
                  adjacent_links=adjacent)
+
+
+def load_robot_from_source(source: dict) -> Robot:
+    """The robot a ``Robot.source`` dict (as stored in datasets and model files) describes."""
+    if "example_robot_data" in source:
+        return load_robot(source["example_robot_data"], geometry=source.get("geometry", "urdf"))
+    return load_robot(urdf=source["urdf"], srdf=source.get("srdf"), package_dirs=source.get("package_dirs"))

@@ -16,7 +16,7 @@ import pinocchio as pin
 
 from hybrid_collision.errors import InputError
 from hybrid_collision.jointspace.pair import JointSpacePair
-from hybrid_collision.robot import load_robot
+from hybrid_collision.robot import load_robot_from_source
 from hybrid_collision.validation import positive_int
 
 #: Configurations per chunk sent to a worker (fixed: results never depend on ``jobs``).
@@ -71,10 +71,7 @@ _CACHE: dict[str, _LocalOracle] = {}
 def _rebuild_pair(spec: dict, robot) -> JointSpacePair:
     if robot is None:
         source = spec["source"]
-        if "example_robot_data" in source:
-            robot = load_robot(source["example_robot_data"])
-        else:
-            robot = load_robot(urdf=source["urdf"], srdf=source.get("srdf"), package_dirs=source.get("package_dirs"))
+        robot = load_robot_from_source(source)
     return JointSpacePair(
         robot=robot,
         bodies_a=spec["bodies_a"],
