@@ -45,11 +45,15 @@ def test_talos_frames_match_pinocchio():
 
 
 def test_panda_has_prismatic_unaligned_joint():
+    """panda_finger_joint2 is a PrismaticUnaligned joint (axis −y) in the URDF; the robot makes it a
+    mimic of panda_finger_joint1, whose motion the kinematics read back."""
+    import example_robot_data as erd
+
+    raw = erd.load("panda").model
+    assert raw.joints[raw.getJointId("panda_finger_joint2")].shortname() == "JointModelPrismaticUnaligned"
     model = hc.load_robot("panda").model
-    kinds = {model.names[j]: model.joints[j].shortname() for j in range(1, model.njoints)}
-    assert "JointModelPrismaticUnaligned" in kinds.values()
     axis = joint_axis(model, model.getJointId("panda_finger_joint2"))
-    assert axis.kind == "prismatic"
+    assert axis.kind == "prismatic" and axis.mimic and axis.index == 7 and (axis.scale, axis.offset) == (1.0, 0.0)
     np.testing.assert_allclose(axis.axis, [0, -1, 0])
 
 

@@ -181,14 +181,15 @@ def test_bad_gains_are_errors_naming_the_pair_and_key(tmp_path, body, words):
 
 # ------------------------------------------------------------------ 6. box and q_rest vs the joint limits
 
-FINGERS = (["panda_leftfinger"], ["panda_rightfinger"], ["panda_finger_joint1", "panda_finger_joint2"])
+# the right finger follows the left (URDF <mimic>): the pair of link6 and a finger moves by joint 7 and the finger
+FINGERS = (["panda_link6"], ["panda_leftfinger"], ["panda_joint7", "panda_finger_joint1"])
 
 
 def test_the_default_box_of_a_prismatic_joint_is_its_limits(tmp_path, panda):
-    notes = checked(tmp_path, joint_pair(*FINGERS), panda, "panda")["panda_leftfinger:panda_rightfinger"]
+    notes = checked(tmp_path, joint_pair(*FINGERS), panda, "panda")["panda_link6:panda_leftfinger"]
     assert "box of panda_finger_joint1: its limits [0, 0.04]" in notes
     pair = hc.learning.pair_from_config(panda, load(tmp_path, joint_pair(*FINGERS), "panda").joint_space_pairs[0])
-    assert pair.box.tolist() == [[0.0, 0.04], [0.0, 0.04]] and not pair.periodic.any()
+    assert pair.box.tolist() == [[-2.8973, 2.8973], [0.0, 0.04]] and not pair.periodic.any()
 
 
 def test_the_default_box_is_periodic_only_for_a_revolute_joint_reaching_every_angle(tmp_path, panda, solo12):
@@ -201,14 +202,14 @@ def test_the_default_box_is_periodic_only_for_a_revolute_joint_reaching_every_an
 
 
 def test_a_box_outside_the_joint_limits_is_an_error(tmp_path, panda):
-    body = joint_pair(*FINGERS, "box = [[-3.14159, 3.14159], [0.0, 0.04]]")
-    with pytest.raises(ConfigError, match=r"'panda_leftfinger:panda_rightfinger': box row 0 \(panda_finger_joint1\) "
+    body = joint_pair(*FINGERS, "box = [[-2.8, 2.8], [-3.14159, 3.14159]]")
+    with pytest.raises(ConfigError, match=r"'panda_link6:panda_leftfinger': box row 1 \(panda_finger_joint1\) "
                                           r"\[-3.14159, 3.14159\] goes outside the joint's limits \[0, 0.04\]"):
         checked(tmp_path, body, panda, "panda")
 
 
 def test_build_refuses_before_any_sampling(tmp_path):
-    path = write_config(tmp_path, joint_pair(*FINGERS, "box = [[0.0, 0.05], [0.0, 0.04]]"), "panda")
+    path = write_config(tmp_path, joint_pair(*FINGERS, "box = [[-2.8, 2.8], [0.0, 0.05]]"), "panda")
     with pytest.raises(ConfigError, match=r"goes outside the joint's limits"):
         build_model(hc.load_config(path))
 

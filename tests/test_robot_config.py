@@ -71,14 +71,16 @@ def test_unknown_body_and_joint(solo12):
 
 
 def test_unsupported_joint_type(tmp_path):
-    urdf = tmp_path / "spherical.urdf"
+    urdf = tmp_path / "planar.urdf"
     urdf.write_text(textwrap.dedent("""\
         <robot name="ball">
-          <link name="base"/><link name="arm"/>
+          <link name="base"/><link name="arm"/><link name="plate"/>
           <joint name="wheel" type="continuous"><parent link="base"/><child link="arm"/>
             <axis xyz="0 0 1"/></joint>
+          <joint name="slider" type="planar"><parent link="arm"/><child link="plate"/>
+            <axis xyz="0 0 1"/></joint>
         </robot>"""))
-    with pytest.raises(hc.RobotError, match="wheel"):
+    with pytest.raises(hc.RobotError, match="slider"):
         hc.load_robot(urdf=urdf)
 
 

@@ -18,6 +18,17 @@ import pinocchio as pin
 
 from hybrid_collision.errors import RobotError
 from hybrid_collision.geometry_check import geometry_differences
+from hybrid_collision.joint_kinds import (
+    MIMIC,
+    FullConfiguration,
+    MimicJoint,
+    apply_mimic_joints,
+    bound_continuous_joints,
+    full_configuration,
+    independent_joints,
+    urdf_mimic_joints,
+    urdf_path_of,
+)
 from hybrid_collision.validation import as_finite_array
 
 #: Joint types the collision model and the code generator support (1 configuration = 1 velocity).
@@ -44,6 +55,14 @@ class Robot:
 
     ``adjacent_links``: the link pairs its SRDF disables with ``reason="Adjacent"`` (touching by
     design); the SRDF's other entries ("Never", "Default") are sampled guesses and not kept.
+
+    ``q`` has one coordinate per independent joint, in Pinocchio's joint order. A continuous joint
+    (``continuous_joints``) is a revolute joint with limits [−π, π] whose coordinate is its angle.
+    A mimic joint (``mimic_joints``, URDF ``<mimic>``) has no coordinate: it follows its leader
+    (``multiplier · leader + offset``) and its motion is in the leader's Jacobian column.
+    ``full_q`` says where q sits in a configuration of the model as loaded (``full_nq`` values:
+    floating base, (cos θ, sin θ) per continuous joint, a value per mimic joint), which
+    :meth:`actuated_q` accepts too.
     """
 
     name: str
@@ -52,6 +71,9 @@ class Robot:
     full_nq: int
     source: dict = field(default_factory=dict)
     adjacent_links: tuple[tuple[str, str], ...] = ()
+    continuous_joints: tuple[str, ...] = ()
+    mimic_joints: tuple[MimicJoint, ...] = ()
+    full_q: FullConfiguration | None = None
 
     @property
     def nq(self) -> int:
@@ -59,7 +81,16 @@ class Robot:
 
     @property
     def joint_names(self) -> list[str]:
-        return [self.model.names[j] for j in range(1, self.model.njoints)]
+        """The joints of q, in order (mimic joints, which follow their leader, excluded)."""
+        return [self.model.names[j] for j in independent_joints(self.model)]
+
+    def mimic_of(self, joint: str) -> MimicJoint | None:
+        """The mimic relation of a follower joint, or None."""
+        return next((m for m in self.mimic_joints if m.follower == joint), None)
+
+    def is_continuous(self, joint: str) -> bool:
+        """A continuous (unbounded revolute) joint of the URDF: every angle reachable, periodic."""
+        return joint in self.continuous_joints
 
     @property
     def lower_limits(self) -> np.ndarray:
@@ -70,11 +101,19 @@ class Robot:
         return np.array(self.model.upperPositionLimit)
 
     def actuated_q(self, q, name: str = "q") -> np.ndarray:
-        """Validate ``q`` (..., n) or (..., full nq) and return the actuated part (..., n)."""
+        """Validate ``q`` and return the robot's configuration (..., n).
+
+        ``q`` is (..., n): one value per joint of :attr:`joint_names` (angles for continuous
+        joints); or (..., full nq): a configuration of the model as loaded (Pinocchio's layout),
+        whose floating base is dropped, whose (cos θ, sin θ) pairs become θ = atan2(sin, cos) and
+        whose mimic joints' own values are not read (they follow their leaders). When both sizes
+        are equal the (n,) meaning is taken."""
         arr = as_finite_array(q, name, (self.nq, self.full_nq))
-        if arr.shape[-1] != self.nq:
-            arr = arr[..., self.full_nq - self.nq :]
-        return arr
+        if arr.shape[-1] == self.nq:
+            return arr
+        if self.full_q is None:
+            return arr[..., self.full_nq - self.nq :]
+        return self.full_q.actuated(arr, name)
 
     def joint_index(self, joint: str) -> int:
         """Index in ``q`` of a named joint."""
@@ -82,6 +121,13 @@ class Robot:
             raise RobotError(
                 f"robot {self.name!r} has no joint {joint!r}."
                 f"{_did_you_mean(joint, self.joint_names)} Known joints: {', '.join(self.joint_names)}"
+            )
+        mimic = self.mimic_of(joint)
+        if mimic is not None:
+            raise RobotError(
+                f"joint {joint!r} of robot {self.name!r} follows {mimic.leader!r} (URDF <mimic>: "
+                f"{joint} = {mimic.multiplier:g} · {mimic.leader} + {mimic.offset:g}): it is not a coordinate of q; "
+                f"use {mimic.leader!r}"
             )
         return self.model.joints[self.model.getJointId(joint)].idx_q
 
@@ -100,13 +146,18 @@ class Robot:
         return lower, upper
 
     def joints_between(self, bodies_a, bodies_b) -> list[str]:
-        """The joints the placement of any body of ``bodies_a`` relative to any body of ``bodies_b``
-        depends on (those on the kinematic-tree path between their joints), in joint order."""
+        """The joints of q the placement of any body of ``bodies_a`` relative to any body of
+        ``bodies_b`` depends on (those on the kinematic-tree path between their joints, a mimic
+        joint replaced by its leader), in joint order."""
         moving: set[int] = set()
         for a in bodies_a:
             for b in bodies_b:
                 moving.update(joints_on_path(self.model, self.body_joint(a), self.body_joint(b)))
-        return [self.model.names[j] for j in sorted(moving)]
+        leaders = set()
+        for j in moving:
+            mimic = self.mimic_of(self.model.names[j])
+            leaders.add(self.model.getJointId(mimic.leader) if mimic is not None else j)
+        return [self.model.names[j] for j in sorted(leaders)]
 
     def adjacent_entry(self, body_a: str, body_b: str) -> tuple[str, str] | None:
         """The SRDF ``Adjacent`` link pair joining a link on ``body_a``'s joint to one on
@@ -221,12 +272,28 @@ def primitive_hull_points(geom) -> np.ndarray | None:
 def _check_joints(model: pin.Model, name: str) -> None:
     for j in range(1, model.njoints):
         kind = model.joints[j].shortname()
-        if kind not in SUPPORTED_JOINTS:
+        if kind not in SUPPORTED_JOINTS and kind != MIMIC:
             raise RobotError(
-                f"joint {model.names[j]!r} of robot {name!r} is a {kind}: only revolute and "
-                "prismatic joints (1 DoF, bounded) are supported. Lock it (fix it in the URDF) "
+                f"joint {model.names[j]!r} of robot {name!r} is a {kind}: supported are revolute "
+                "(bounded or continuous) and prismatic joints (1 DoF), and mimic joints following one of them "
+                "(a floating or planar joint only as the root). Lock it (make it fixed in the URDF) "
                 "or replace it with a supported joint."
             )
+
+
+def _independent_joints(model: pin.Model, label: str, urdf) -> tuple[pin.Model, list[str], list[MimicJoint]]:
+    """The fixed-base model with continuous joints bounded to [−π, π] and the URDF's mimic joints
+    following their leaders (:mod:`hybrid_collision.joint_kinds`)."""
+    model, continuous = bound_continuous_joints(model)
+    mimics = urdf_mimic_joints(urdf) if urdf is not None else []
+    model, applied, independent = apply_mimic_joints(model, mimics, label)
+    if independent:
+        warnings.warn(
+            f"robot {label!r}: mimic joint(s) {', '.join(m.follower for m in independent)} stay independent "
+            "joints of q (their leader is not in the model, or comes after them in the joint order, which "
+            "Pinocchio's mimic joints do not allow); sampling them freely covers every pose they take",
+            stacklevel=3)
+    return model, continuous, applied
 
 
 def _fixed_base(model: pin.Model, geom: pin.GeometryModel, name: str) -> tuple[pin.Model, pin.GeometryModel]:
@@ -354,10 +421,12 @@ def load_robot(name: str | None = None, *, urdf=None, srdf=None, package_dirs=No
         label = Path(urdf).stem
     full_nq = model.nq
     fixed, fixed_geom = _fixed_base(model, geom, label)
+    fixed, continuous, mimics = _independent_joints(fixed, label, urdf if name is None else urdf_path_of(name))
     _check_joints(fixed, label)
     adjacent = srdf_adjacent_links(srdf_path) if srdf_path is not None else ()
     return Robot(name=label, model=fixed, collision_model=fixed_geom, full_nq=full_nq, source=source,
-                 adjacent_links=adjacent)
+                 adjacent_links=adjacent, continuous_joints=tuple(continuous), mimic_joints=tuple(mimics),
+                 full_q=full_configuration(model, fixed))
 
 
 def load_robot_from_source(source: dict) -> Robot:

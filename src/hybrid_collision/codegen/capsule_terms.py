@@ -159,7 +159,7 @@ def jacobian_row(kin: SymbolicKinematics, moments: JointMoments, normal, point, 
             value = ca.dot(a, w) - ca.dot(normal, moments(j))
         else:
             value = ca.dot(normal, a)
-        row[0, axis.index] = value if j in support_b else -value
+        kin.add_column(row, j, value if j in support_b else -value)  # a mimic joint adds to its leader
     return row
 
 

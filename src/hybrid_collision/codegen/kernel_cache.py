@@ -88,6 +88,9 @@ def robot_fingerprint(robot) -> str:
     h = hashlib.sha256()
     for j in range(1, m.njoints):
         h.update(f"{m.names[j]}|{m.joints[j].shortname()}|{m.parents[j]}|".encode())
+        if m.joints[j].shortname() == "JointModelMimic":  # whom it follows, and how
+            mimic = m.joints[j].extract()
+            h.update(f"{m.joints[j].idx_q}|{mimic.scaling!r}|{mimic.offset!r}|".encode())
         h.update(np.ascontiguousarray(m.jointPlacements[j].homogeneous).tobytes())
     for f in m.frames:
         h.update(f"{f.name}|{int(f.parentJoint)}|".encode())

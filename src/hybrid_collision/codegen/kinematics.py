@@ -10,6 +10,9 @@ Jacobians are analytic (not AD): in the LOCAL_WORLD_ALIGNED convention column ``
 prismatic one (``a_j`` the joint axis in world axes, ``o_j`` the joint origin), zero for joints
 not on the frame's path to the root. Zero columns are *structural* zeros, so generated code never
 touches them. These are the frame Jacobians ``J_t``, ``J_R`` of the paper's eq. 2–3.
+
+A mimic joint (Pinocchio's ``JointModelMimic``, no coordinate of its own) moves by
+``scale · q[leader] + offset``; its column is added, times ``scale``, to its leader's.
 """
 
 from __future__ import annotations
@@ -28,11 +31,53 @@ _AXES = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]), "Z": np
 @dataclass(frozen=True)
 class JointAxis:
     """A 1-DoF joint's motion: ``kind`` ("revolute" | "prismatic"), unit ``axis`` in the joint frame,
-    and the joint's index in ``q`` (= its index in ``v``)."""
+    and the joint's index in ``q`` (= its index in ``v``). The joint's value is
+    ``scale · q[index] + offset``: ``scale`` 1 and ``offset`` 0 except for a mimic joint, whose
+    ``index`` is its leader's (``mimic`` True)."""
 
     kind: str
     axis: np.ndarray
     index: int
+    scale: float = 1.0
+    offset: float = 0.0
+    mimic: bool = False
+
+
+#: Follower value at which a mimic joint's motion is probed (rad or m).
+_PROBE = 0.5
+
+
+def _mimic_axis(model: pin.Model, joint_id: int) -> JointAxis:
+    """The motion of a mimic joint, read from Pinocchio's own kinematics (the Python bindings do not
+    expose the joint it wraps): its placement relative to its parent with the follower at 0 and at
+    ``_PROBE`` gives a pure rotation (revolute) or a pure translation (prismatic)."""
+    joint, name = model.joints[joint_id], model.names[joint_id]
+    mimic = joint.extract()
+    scale, offset = float(mimic.scaling), float(mimic.offset)
+    index = int(joint.idx_q)
+    if scale == 0.0 or not (np.isfinite(scale) and np.isfinite(offset)):
+        raise RobotError(f"mimic joint {name!r} has multiplier {scale} and offset {offset}: give a finite, non-zero "
+                         "multiplier in the URDF")
+    data = model.createData()
+    motion = []
+    for value in (0.0, _PROBE):
+        q = pin.neutral(model)
+        q[index] = (value - offset) / scale
+        pin.forwardKinematics(model, data, q)
+        motion.append(model.jointPlacements[joint_id].inverse() * data.liMi[joint_id])
+    rest, moved = motion
+    rot, trans = moved.rotation, moved.translation
+    if not (np.allclose(rest.rotation, np.eye(3), atol=1e-9) and np.allclose(rest.translation, 0.0, atol=1e-9)):
+        raise RobotError(f"mimic joint {name!r}: its motion at value 0 is not the identity; only revolute and "
+                         "prismatic joints can be mimicked")
+    if np.allclose(rot, np.eye(3), atol=1e-12):
+        kind, axis = "prismatic", np.asarray(trans, dtype=float) / _PROBE
+    elif np.allclose(trans, 0.0, atol=1e-12):
+        kind, axis = "revolute", np.asarray(pin.log3(rot), dtype=float).ravel() / _PROBE
+    else:
+        raise RobotError(f"mimic joint {name!r} both rotates and translates: only revolute and prismatic joints "
+                         "can be mimicked")
+    return JointAxis(kind=kind, axis=_snap(axis, 1e-12), index=index, scale=scale, offset=offset, mimic=True)
 
 
 def joint_axis(model: pin.Model, joint_id: int) -> JointAxis:
@@ -40,6 +85,8 @@ def joint_axis(model: pin.Model, joint_id: int) -> JointAxis:
     joint = model.joints[joint_id]
     short = joint.shortname()
     name = model.names[joint_id]
+    if short == "JointModelMimic":
+        return _mimic_axis(model, joint_id)
     kinds = {"JointModelR": "revolute", "JointModelP": "prismatic"}
     kind = axis = None
     for stem, k in kinds.items():
@@ -53,8 +100,10 @@ def joint_axis(model: pin.Model, joint_id: int) -> JointAxis:
     if kind is None:
         raise RobotError(
             f"joint {name!r} (id {joint_id}) is a {short}: symbolic kinematics supports only revolute "
-            "(RX/RY/RZ/RevoluteUnaligned) and prismatic (PX/PY/PZ/PrismaticUnaligned) joints. "
-            "Lock it (fixed joint in the URDF or pinocchio.buildReducedModel) or replace it."
+            "(RX/RY/RZ/RevoluteUnaligned) and prismatic (PX/PY/PZ/PrismaticUnaligned) joints and mimic "
+            "joints of those. Load the robot with hybrid_collision.load_robot (a continuous joint becomes a "
+            "revolute joint of angle q), lock it (fixed joint in the URDF or pinocchio.buildReducedModel) or "
+            "replace it."
         )
     if joint.nq != 1 or joint.nv != 1 or joint.idx_q != joint.idx_v:
         raise RobotError(f"joint {name!r} ({short}) must have nq = nv = 1 with idx_q == idx_v")
@@ -129,7 +178,8 @@ class SymbolicKinematics:
 
     def __init__(self, model: pin.Model, q: ca.SX | None = None, *, snap: float = 1e-15) -> None:
         self.axes: dict[int, JointAxis] = {j: joint_axis(model, j) for j in range(1, model.njoints)}
-        if model.nq != model.nv or sorted(a.index for a in self.axes.values()) != list(range(model.nq)):
+        own = sorted(a.index for a in self.axes.values() if not a.mimic)
+        if model.nq != model.nv or own != list(range(model.nq)):
             raise RobotError(f"model has nq = {model.nq}, nv = {model.nv}: expected one q per joint")
         self.model = model
         self.nq = int(model.nq)
@@ -144,7 +194,7 @@ class SymbolicKinematics:
         self._frame: dict[int, tuple[ca.SX, ca.SX]] = {}
         self._axis_world: dict[int, ca.SX] = {}
         self._jacobian: dict[int, ca.SX] = {}
-        self._trig: dict[int, tuple[ca.SX, ca.SX]] = {}
+        self._trig: dict[tuple[int, float, float], tuple[ca.SX, ca.SX]] = {}
 
     # -- ids ---------------------------------------------------------------------------------
     def frame_id(self, frame: int | str) -> int:
@@ -173,11 +223,29 @@ class SymbolicKinematics:
         p = _snap(placement.translation, self.snap)
         return _const(r), ca.sparsify(ca.SX(ca.DM(p.reshape(3, 1))))
 
-    def _cos_sin(self, index: int) -> tuple[ca.SX, ca.SX]:
-        if index not in self._trig:
-            qi = self.q[index]
-            self._trig[index] = (ca.cos(qi), ca.sin(qi))
-        return self._trig[index]
+    def joint_value(self, joint_id: int) -> ca.SX:
+        """The joint's angle or displacement: ``q[index]``, or ``scale · q[leader] + offset`` (mimic)."""
+        ax = self.axes[int(joint_id)]
+        value = self.q[ax.index]
+        return value * ax.scale + ax.offset if ax.mimic else value
+
+    def _cos_sin(self, joint_id: int) -> tuple[ca.SX, ca.SX]:
+        ax = self.axes[int(joint_id)]
+        key = (ax.index, ax.scale, ax.offset)
+        if key not in self._trig:
+            qi = self.joint_value(joint_id)
+            self._trig[key] = (ca.cos(qi), ca.sin(qi))
+        return self._trig[key]
+
+    def add_column(self, jac: ca.SX, joint_id: int, column) -> None:
+        """Add a joint's velocity column to ``jac`` (in place): at its own index, or times ``scale``
+        at its leader's (mimic; a leader and its followers on one path add up)."""
+        ax = self.axes[int(joint_id)]
+        col = column * ax.scale if ax.mimic else column
+        if ax.mimic or jac[:, ax.index].nnz():
+            jac[:, ax.index] = jac[:, ax.index] + col
+        else:
+            jac[:, ax.index] = col
 
     def joint_placement(self, joint_id: int) -> tuple[ca.SX, ca.SX]:
         """World placement ``oMi`` of joint ``joint_id``: rotation (3×3) and translation (3×1)."""
@@ -191,12 +259,12 @@ class SymbolicKinematics:
         r_a, p_a = _compose(r_par, p_par, r_pl, p_pl)
         ax = self.axes[joint_id]
         if ax.kind == "revolute":
-            c, s = self._cos_sin(ax.index)
+            c, s = self._cos_sin(joint_id)
             r = ca.sparsify(ca.mtimes(r_a, _rotation(ax.axis, c, s)))
             p = p_a
         else:
             r = r_a
-            p = ca.sparsify(p_a + ca.mtimes(r_a, _const(ax.axis.reshape(3, 1))) * self.q[ax.index])
+            p = ca.sparsify(p_a + ca.mtimes(r_a, _const(ax.axis.reshape(3, 1))) * self.joint_value(joint_id))
         self._joint[joint_id] = (r, p)
         return r, p
 
@@ -231,12 +299,11 @@ class SymbolicKinematics:
         point = ca.SX(point)
         jac = ca.SX(3, self.nq)
         for j in self.support(joint_id):
-            ax = self.axes[j]
             a = self.joint_axis_world(j)
-            if ax.kind == "revolute":
-                jac[:, ax.index] = _cross(a, point - self.joint_placement(j)[1])
+            if self.axes[j].kind == "revolute":
+                self.add_column(jac, j, _cross(a, point - self.joint_placement(j)[1]))
             else:
-                jac[:, ax.index] = a
+                self.add_column(jac, j, a)
         return ca.sparsify(jac)
 
     def frame_jacobian_world_aligned(self, frame: int | str) -> ca.SX:
@@ -248,9 +315,11 @@ class SymbolicKinematics:
             _, p = self.frame_placement(fid)
             jac = ca.SX(6, self.nq)
             jac[0:3, :] = self.point_jacobian(joint, p)
+            angular = ca.SX(3, self.nq)
             for j in self.support(joint):
                 if self.axes[j].kind == "revolute":
-                    jac[3:6, self.axes[j].index] = self.joint_axis_world(j)
+                    self.add_column(angular, j, self.joint_axis_world(j))
+            jac[3:6, :] = angular
             self._jacobian[fid] = ca.sparsify(jac)
         return self._jacobian[fid]
 

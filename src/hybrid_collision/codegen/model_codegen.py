@@ -25,6 +25,7 @@ from hybrid_collision.codegen.loader import CompiledModel
 from hybrid_collision.codegen.model_function import ModelFunctions, build_model_functions
 from hybrid_collision.errors import ConfigError, InputError, ModelFileError
 from hybrid_collision.files import atomic_write_bytes, atomic_write_text, uninterrupted
+from hybrid_collision.joint_kinds import FullConfiguration
 from hybrid_collision.result import CollisionResult
 from hybrid_collision.validation import as_finite_array, checked_out
 
@@ -56,6 +57,8 @@ class CompiledCollisionModel(CompiledModel):
             )
         self.units = [str(u) for u in info["units"]]
         self.full_nq = int(info.get("full_nq", self.nq))
+        #: where q sits in a full-length q with continuous or mimic joints (None: its last n values)
+        self.full_q = FullConfiguration.from_description(info["full_q"]) if info.get("full_q") else None
         self.joint_names = [str(j) for j in info.get("joint_names", [])]
         self.generation = dict(info)
         if len(self.units) != self.n_pairs:
@@ -81,7 +84,8 @@ class CompiledCollisionModel(CompiledModel):
             return ctypes.cast(self.symbol(name), ctypes.c_void_p).value if self.has_function(name) else None
 
         kernel = module.Kernel(address("distances"), address("distances_only"), address("safety_torque"),
-                               self.nq, self.full_nq, self.n_pairs, self._dll, CollisionResult, self._names,
+                               self.nq, self.nq if self.full_q is not None else self.full_nq, self.n_pairs,
+                               self._dll, CollisionResult, self._names,
                                self.units)
         return kernel, None
 
@@ -92,7 +96,9 @@ class CompiledCollisionModel(CompiledModel):
     def _q(self, q) -> np.ndarray:
         """``q`` (..., n) or a floating-base (..., full nq), checked finite; the actuated part."""
         arr = as_finite_array(q, "q", (self.nq, self.full_nq))
-        return arr if arr.shape[-1] == self.nq else arr[..., self.full_nq - self.nq :]
+        if arr.shape[-1] == self.nq:
+            return arr
+        return arr[..., self.full_nq - self.nq :] if self.full_q is None else self.full_q.actuated(arr)
 
     def evaluate(self, q, jacobians: bool = True, *, out: CollisionResult | None = None) -> CollisionResult:
         """Distances (..., P) and Jacobians (..., P, n) at ``q`` from the compiled code;
@@ -155,6 +161,8 @@ def _model_info(model, functions: ModelFunctions, seconds: float) -> dict:
         "version": MODEL_INFO_VERSION,
         "units": list(functions.units),
         "full_nq": int(getattr(robot, "full_nq", model.nq)),
+        "full_q": (robot.full_q.describe() if getattr(robot, "full_q", None) is not None
+                   and not robot.full_q.is_suffix else None),
         "joint_names": [str(j) for j in getattr(model, "joint_names", [])],
         "n_capsule_pairs": len(model.capsule_pairs),
         "n_learned_pairs": len(model.learned_pairs),

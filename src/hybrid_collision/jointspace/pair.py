@@ -132,6 +132,12 @@ class JointSpacePair:
                     f"box row {j} ({self.joints[j]}) spans {span[j]:.6g} rad > 2π; a revolute joint "
                     "repeats after 2π, give a range of at most 2π"
                 )
+            if robot.is_continuous(self.joints[j]) and abs(span[j] - TWO_PI) > PERIOD_TOLERANCE:
+                raise InputError(
+                    f"box row {j} ({self.joints[j]}) {box[j].tolist()}: {self.joints[j]!r} is a continuous joint "
+                    "(it reaches every angle), so its box must span one full turn (2π, e.g. [-π, π]), which wraps; "
+                    "leave the box out for [-π, π]"
+                )
             limits = _outside_limits(robot, self.joints[j], box[j, 0], box[j, 1])
             if limits is not None:
                 raise InputError(
