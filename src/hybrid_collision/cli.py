@@ -105,16 +105,19 @@ def cmd_fit_capsules(args) -> int:
         _print_json({"capsules": rows})
         return 0
     for row in rows:
+        row["name"] = row["link"] if row["capsule"] is None else f"{row['link']}#{row['capsule']}"
         row["radius_mm"] = 1e3 * row["radius"]
         row["length_mm"] = 1e3 * row["length"]
         row["volume_cm3"] = 1e6 * row["volume"]
         row["margin_mm"] = 1e3 * row["coverage_margin"]
         pv = row.get("paper_volume")
         row["paper_cm3"] = None if pv is None else 1e6 * pv
-    print(_table(rows, [("link", "link", "s"), ("source", "source", "s"), ("radius_mm", "radius mm", ".2f"),
+    print(_table(rows, [("name", "link", "s"), ("source", "source", "s"), ("radius_mm", "radius mm", ".2f"),
                         ("length_mm", "length mm", ".2f"), ("volume_cm3", "volume cm³", ".1f"),
                         ("margin_mm", "coverage margin mm", ".3f"), ("paper_cm3", "paper volume cm³", ".1f")]))
     print("coverage margin = max over mesh vertices of (distance to segment − radius); ≤ 0: every vertex inside")
+    if any(row["capsule"] is not None for row in rows):
+        print("link#i: capsule i of a link with several (the margin is that of their union)")
     return 0
 
 
@@ -163,9 +166,11 @@ def cmd_build(args) -> int:
     from hybrid_collision.config import load_config
 
     _output_file(args.output, "-o")
-    model = build_model(load_config(args.robot), seed=args.seed, jobs=args.jobs, progress=_progress(args))
+    model = build_model(load_config(args.robot), seed=args.seed, jobs=args.jobs, progress=_progress(args),
+                        pose_rounds=args.pose_rounds)
     path = model.save(args.output)
-    summary = {"path": str(path), "pair_names": model.pair_names, "info": model.info}
+    summary = {"path": str(path), "pair_names": model.pair_names, "info": model.info,
+               "reference_pose_warnings": model.info.get("reference_pose_warnings", [])}
     if args.json:
         from hybrid_collision.model import json_safe
 
@@ -176,6 +181,10 @@ def cmd_build(args) -> int:
             m = pair.get("metrics") or {}
             print(f"  {name}: offset {pair['calibration']['offset']:.4f} rad, lost range "
                   f"{m.get('lost_range_pct', float('nan')):.2f} %, grid false negatives {m.get('false_negatives', '?')}")
+        for e in model.info.get("reference_pose_warnings", []):
+            clearance = "" if e.get("clearance") is None else f", meshes {e['clearance'] * 1000:.2f} mm apart"
+            print(f"  warning: {e['pair']}: pose {e['pose']!r} {e['status'].replace('_', ' ')} "
+                  f"(model {e['value']:.4g} rad{clearance}): {e.get('advice') or e['notes'][-1]}")
     return 0
 
 
@@ -500,6 +509,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="model file to write (.npz)")
     p.add_argument("--seed", type=int, default=0, help="seed of every sampler and trainer (default 0)")
     p.add_argument("--jobs", type=int, default=1, help="processes for the collision oracle (default 1)")
+    p.add_argument("--pose-rounds", type=int, default=3, metavar="N",
+                   help="rounds of samples and refit for a free rest/SRDF pose a learned pair calls colliding "
+                        "(default 3; 0: check and report only)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_build)
 

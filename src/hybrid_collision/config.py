@@ -59,6 +59,15 @@ class ExplicitCapsule:
 
 
 @dataclass(frozen=True)
+class BodyCapsulesConfig:
+    """A ``[capsules.<body>]`` entry: the body's capsules given explicitly (one table, or a list
+    of tables ``[[capsules.<body>]]``), or ``count`` capsules fitted to its meshes."""
+
+    explicit: tuple[ExplicitCapsule, ...] = ()
+    count: int | None = None
+
+
+@dataclass(frozen=True)
 class CapsulePairConfig:
     """A far pair modelled by two capsules."""
 
@@ -228,21 +237,45 @@ def _capsule_pairs(items: list, defaults: Gains) -> tuple[CapsulePairConfig, ...
     return tuple(pairs)
 
 
-def _explicit_capsules(table: dict) -> dict[str, ExplicitCapsule]:
+def _explicit_capsule(item: dict, where: str, known: frozenset = frozenset({"a", "b", "radius"})) -> ExplicitCapsule:
+    _reject_unknown(item, set(known), where)
+    radius = _get(item, "radius", float, where, required=True)
+    if radius < 0:
+        raise ConfigError(f"{where}.radius must be ≥ 0, got {radius}")
+    return ExplicitCapsule(
+        _vector(_get(item, "a", list, where, required=True), 3, f"{where}.a"),
+        _vector(_get(item, "b", list, where, required=True), 3, f"{where}.b"),
+        radius,
+    )
+
+
+def _explicit_capsules(table: dict) -> dict[str, BodyCapsulesConfig]:
+    """``[capsules.<body>]``: ``a, b, radius`` (one explicit capsule), ``count = k`` (k capsules
+    fitted to the meshes), or ``[[capsules.<body>]]`` tables (several explicit capsules)."""
+    from hybrid_collision.capsules.fit import MAX_CAPSULES_PER_BODY
+
     out = {}
     for body, item in table.items():
         where = f"[capsules.{body}]"
+        if isinstance(item, list):
+            if not 1 <= len(item) <= MAX_CAPSULES_PER_BODY or not all(isinstance(c, dict) for c in item):
+                raise ConfigError(f"[[capsules.{body}]] must be 1 to {MAX_CAPSULES_PER_BODY} tables with keys "
+                                  f"a, b, radius, got {item!r}")
+            out[body] = BodyCapsulesConfig(explicit=tuple(
+                _explicit_capsule(c, f"[[capsules.{body}]] #{i + 1}") for i, c in enumerate(item)))
+            continue
         if not isinstance(item, dict):
-            raise ConfigError(f"{where} must be a table with keys a, b, radius")
-        _reject_unknown(item, {"a", "b", "radius"}, where)
-        radius = _get(item, "radius", float, where, required=True)
-        if radius < 0:
-            raise ConfigError(f"{where}.radius must be ≥ 0, got {radius}")
-        out[body] = ExplicitCapsule(
-            _vector(_get(item, "a", list, where, required=True), 3, f"{where}.a"),
-            _vector(_get(item, "b", list, where, required=True), 3, f"{where}.b"),
-            radius,
-        )
+            raise ConfigError(f"{where} must be a table with keys a, b, radius (one explicit capsule) or "
+                              "count (capsules fitted to the meshes)")
+        if "count" in item:
+            _reject_unknown(item, {"count"}, f"{where} (with count, the capsules are fitted: no a, b, radius)")
+            count = item["count"]
+            if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= MAX_CAPSULES_PER_BODY:
+                raise ConfigError(f"{where}.count must be a whole number from 1 to {MAX_CAPSULES_PER_BODY} (the "
+                                  f"capsules fitted to the body), got {count!r}; write e.g. count = 2")
+            out[body] = BodyCapsulesConfig(count=count)
+            continue
+        out[body] = BodyCapsulesConfig(explicit=(_explicit_capsule(item, where, frozenset({"a", "b", "radius", "count"})),))
     return out
 
 

@@ -12,14 +12,19 @@ import numpy as np
 
 from hybrid_collision.backends import checked_backend
 from hybrid_collision.capsules.capsule import Capsule
-from hybrid_collision.capsules.model import CapsuleModel, CapsulePair
+from hybrid_collision.capsules.model import BodyCapsules, CapsuleModel, CapsulePair, normalise_capsules
 from hybrid_collision.config import RobotSource
 from hybrid_collision.errors import HybridCollisionError, ModelFileError
 from hybrid_collision.files import atomic_output, read_npz, state_digest
 from hybrid_collision.result import CollisionResult
 
 MODEL_FORMAT = "hybrid-collision/model"
-MODEL_FORMAT_VERSION = 1
+#: Version 2 adds bodies with several capsules (a list of capsules, rows ``[a, b, index_a,
+#: index_b]``); a model whose bodies all carry one capsule is still written as version 1, so such
+#: files read with older versions too.
+MODEL_FORMAT_VERSION = 2
+#: Every version this one reads.
+MODEL_FORMAT_VERSIONS = (1, 2)
 
 
 @dataclass(frozen=True)
@@ -64,7 +69,7 @@ class HybridCollisionModel:
         robot,
         robot_source: RobotSource,
         capsule_pairs: list[CapsulePair],
-        capsules: dict[str, Capsule],
+        capsules: dict[str, BodyCapsules],
         learned_pairs: list[LearnedPair],
         gains: PairGains,
         torque_limit: float | None = None,
@@ -76,9 +81,9 @@ class HybridCollisionModel:
         self.name = name
         self.robot = robot
         self.robot_source = robot_source
-        self.capsule_model = CapsuleModel(robot, capsule_pairs, capsules) if capsule_pairs else None
+        self.capsules = normalise_capsules(capsules)
+        self.capsule_model = CapsuleModel(robot, capsule_pairs, self.capsules) if capsule_pairs else None
         self.capsule_pairs = list(capsule_pairs)
-        self.capsules = dict(capsules)
         self.learned_pairs = list(learned_pairs)
         self.gains = gains
         self.torque_limit = torque_limit
@@ -235,12 +240,15 @@ class HybridCollisionModel:
             })
         meta = {
             "format": MODEL_FORMAT,
-            "format_version": MODEL_FORMAT_VERSION,
+            "format_version": 1 if all(isinstance(c, Capsule) for c in self.capsules.values())
+            else MODEL_FORMAT_VERSION,
             "name": self.name,
             "robot": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(self.robot_source).items()},
             "joint_names": self.joint_names,
-            "capsule_pairs": [[p.body_a, p.body_b] for p in self.capsule_pairs],
-            "capsules": {body: c.to_dict() for body, c in self.capsules.items()},
+            "capsule_pairs": [[p.body_a, p.body_b] if p.index_a is None and p.index_b is None
+                              else [p.body_a, p.body_b, p.index_a, p.index_b] for p in self.capsule_pairs],
+            "capsules": {body: c.to_dict() if isinstance(c, Capsule) else [x.to_dict() for x in c]
+                         for body, c in self.capsules.items()},
             "learned_pairs": learned,
             "approximators": approximators,
             "torque_limit": self.torque_limit,
@@ -296,10 +304,11 @@ def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         raise ModelFileError(f"{where}: unreadable metadata ({exc})") from None
     if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
         raise ModelFileError(f"{where} is not a hybrid-collision model (format {meta.get('format')!r})")
-    if meta.get("format_version") != MODEL_FORMAT_VERSION:
+    version = meta.get("format_version")
+    if isinstance(version, bool) or version not in MODEL_FORMAT_VERSIONS:
         raise ModelFileError(
-            f"{where} has format version {meta.get('format_version')!r}; this version reads "
-            f"{MODEL_FORMAT_VERSION}: rebuild the model with this version"
+            f"{where} has format version {version!r}; this version reads "
+            f"{' and '.join(map(str, MODEL_FORMAT_VERSIONS))}: rebuild the model with this version"
         )
     try:
         digest = state_digest(meta, arrays)
@@ -350,8 +359,8 @@ def load_model(name_or_path, *, backend: str | None = None, cache_dir=None) -> H
         ]
         return HybridCollisionModel(
             name=meta["name"], robot=robot, robot_source=source,
-            capsule_pairs=[CapsulePair(a, b) for a, b in meta["capsule_pairs"]],
-            capsules={body: Capsule.from_dict(c) for body, c in meta["capsules"].items()},
+            capsule_pairs=[_capsule_row(row, meta["format_version"]) for row in meta["capsule_pairs"]],
+            capsules={body: _body_capsules(c, meta["format_version"]) for body, c in meta["capsules"].items()},
             learned_pairs=learned,
             gains=PairGains(arrays["gains_d0"], arrays["gains_ke"], arrays["gains_kv"]),
             torque_limit=meta["torque_limit"], info=meta.get("info", {}), backend=backend, cache_dir=cache_dir,
@@ -362,6 +371,27 @@ def load_model(name_or_path, *, backend: str | None = None, cache_dir=None) -> H
         raise ModelFileError(f"{where} is inconsistent: {exc}; rebuild it") from None
     except (KeyError, TypeError, IndexError, ValueError, AttributeError) as exc:
         raise ModelFileError(f"{where} is inconsistent ({type(exc).__name__}: {exc}); rebuild it") from None
+
+
+def _capsule_row(row, version: int) -> CapsulePair:
+    """A row of the file: ``[a, b]``, or (version 2) ``[a, b, index_a, index_b]``."""
+    if not isinstance(row, list) or len(row) not in ((2,) if version == 1 else (2, 4)):
+        raise ModelFileError(f"capsule row {row!r} is not [body_a, body_b]" + ("" if version == 1 else
+                             " or [body_a, body_b, index_a, index_b]"))
+    if not all(isinstance(b, str) for b in row[:2]):
+        raise ModelFileError(f"capsule row {row!r}: its bodies must be names")
+    return CapsulePair(*row)
+
+
+def _body_capsules(entry, version: int) -> BodyCapsules:
+    """A body's capsules in the file: one capsule table, or (version 2) a list of two or more."""
+    if isinstance(entry, list) and version >= 2:
+        if len(entry) < 2 or not all(isinstance(c, dict) for c in entry):
+            raise ModelFileError(f"capsule list {entry!r} must hold two or more capsule tables")
+        return tuple(Capsule.from_dict(c) for c in entry)
+    if not isinstance(entry, dict):
+        raise ModelFileError(f"capsule entry {entry!r} is not a capsule table")
+    return Capsule.from_dict(entry)
 
 
 #: What a model file's robot entry may name, as a config's [robot] table does.

@@ -1,7 +1,16 @@
-"""Capsules: segment–segment closest points, capsule distance, conservative capsule fitting."""
+"""Capsules: segment–segment closest points, capsule distance, conservative capsule fitting (one or
+several capsules per body)."""
 
 from hybrid_collision.capsules.capsule import Capsule
-from hybrid_collision.capsules.fit import coverage_margin, fit_capsule, pca_capsule
+from hybrid_collision.capsules.fit import (
+    coverage_margin,
+    fit_body_capsules,
+    fit_capsule,
+    fit_capsules,
+    pca_capsule,
+    union_coverage_margin,
+    union_volume,
+)
 from hybrid_collision.capsules.segment import (
     CapsuleDistance,
     NumpyOps,
@@ -22,8 +31,12 @@ __all__ = [
     "closest_parameters",
     "contact_normal",
     "coverage_margin",
+    "fit_body_capsules",
     "fit_capsule",
+    "fit_capsules",
     "pca_capsule",
     "point_segment_distance",
     "segment_closest_points",
+    "union_coverage_margin",
+    "union_volume",
 ]

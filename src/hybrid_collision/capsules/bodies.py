@@ -1,11 +1,13 @@
-"""The capsule of every body named by a config's capsule pairs: explicit, or fitted to the meshes."""
+"""The capsules of every body named by a config's capsule pairs: explicit, or fitted to the meshes."""
 
 from __future__ import annotations
 
 import math
 
 from hybrid_collision.capsules.capsule import Capsule
-from hybrid_collision.capsules.fit import coverage_margin, fit_capsule
+from hybrid_collision.capsules.fit import fit_capsule, fit_capsules, union_coverage_margin
+from hybrid_collision.capsules.model import BodyCapsules, capsules_of
+from hybrid_collision.errors import ConfigError, InputError
 
 #: The hand-picked Solo12 capsules of the paper's public code (DESIGN §9): (radius, length) in m.
 PAPER_SOLO12_CAPSULES = {"UPPER_LEG": (0.025, 0.158), "LOWER_LEG": (0.015, 0.160)}
@@ -21,16 +23,23 @@ def capsule_bodies(config) -> list[str]:
     return bodies
 
 
-def body_capsules(robot, config) -> dict[str, Capsule]:
-    """One conservative capsule per body: the config's explicit capsule, else fitted to every
-    collision mesh on the body's joint (so it contains every vertex)."""
-    out = {}
+def body_capsules(robot, config) -> dict[str, BodyCapsules]:
+    """The capsules of every body of the capsule pairs: the config's explicit ones, else fitted to
+    every collision mesh on the body's joint (:func:`fit_capsule`, or :func:`fit_capsules` for a
+    ``count``), so they contain every vertex. One :class:`Capsule`, or a tuple of several."""
+    out: dict[str, BodyCapsules] = {}
     for body in capsule_bodies(config):
-        explicit = config.capsules.get(body)
-        if explicit is not None:
-            out[body] = Capsule(explicit.a, explicit.b, explicit.radius)
+        spec = config.capsules.get(body)
+        if spec is not None and spec.explicit:
+            caps = tuple(Capsule(c.a, c.b, c.radius) for c in spec.explicit)
+        elif spec is not None and spec.count is not None and spec.count > 1:
+            try:
+                caps = tuple(fit_capsules(robot.body_vertices(body), spec.count))
+            except InputError as exc:
+                raise ConfigError(f"[capsules.{body}].count = {spec.count}: {exc}") from None
         else:
-            out[body] = fit_capsule(robot.body_vertices(body))
+            caps = (fit_capsule(robot.body_vertices(body)),)
+        out[body] = caps[0] if len(caps) == 1 else caps
     return out
 
 
@@ -45,24 +54,31 @@ def paper_capsule_volume(robot_name: str, body: str) -> float | None:
 
 
 def capsule_report(config) -> list[dict]:
-    """Per body: radius, length, volume, coverage margin (DESIGN §6 ``fit-capsules --json``)."""
+    """Per capsule: body, index (``None`` for a body's only capsule), radius, length, volume, the
+    body's coverage margin (of the union of its capsules) (DESIGN §6 ``fit-capsules --json``)."""
     robot = config.robot.load()
     from hybrid_collision.config import validate_against_robot
 
     validate_against_robot(config, robot)
     rows = []
-    for body, capsule in body_capsules(robot, config).items():
-        rows.append(
-            {
-                "link": body,
-                "source": "config" if body in config.capsules else "fitted",
-                "radius": capsule.radius,
-                "length": capsule.length,
-                "volume": capsule.volume,
-                "coverage_margin": coverage_margin(capsule, robot.body_vertices(body)),
-                "paper_volume": paper_capsule_volume(robot.name, body),
-                "a": capsule.a.tolist(),
-                "b": capsule.b.tolist(),
-            }
-        )
+    for body, value in body_capsules(robot, config).items():
+        caps = capsules_of(value, body)
+        spec = config.capsules.get(body)
+        margin = union_coverage_margin(caps, robot.body_vertices(body))
+        for index, capsule in enumerate(caps):
+            rows.append(
+                {
+                    "link": body,
+                    "capsule": index if len(caps) > 1 else None,
+                    "count": len(caps),
+                    "source": "config" if spec is not None and spec.explicit else "fitted",
+                    "radius": capsule.radius,
+                    "length": capsule.length,
+                    "volume": capsule.volume,
+                    "coverage_margin": margin,
+                    "paper_volume": paper_capsule_volume(robot.name, body) if len(caps) == 1 else None,
+                    "a": capsule.a.tolist(),
+                    "b": capsule.b.tolist(),
+                }
+            )
     return rows

@@ -172,3 +172,225 @@ def fit_capsule(vertices, *, maxiter: int = 300) -> Capsule:
         return start
     candidate = _finalise(v, *refined)
     return candidate if candidate.volume < start.volume else start
+
+
+# ----------------------------------------------------------------------------------------------
+# several capsules per body
+
+#: Most capsules one body may carry: each one multiplies the rows of the body's pairs.
+MAX_CAPSULES_PER_BODY = 8
+
+#: Default share of the union's volume an extra capsule must save (:func:`fit_body_capsules`).
+#: The savings of a second capsule on the example-robot-data bodies fall in two groups: ≤ 20 %
+#: (Solo12 legs 4–5 %, shoulders 7 %; g1 torso with head 7.5 %, knees 13 %, wrists ≤ 20 %; panda
+#: links 0–6 ≤ 18 %) and ≥ 26 % (panda link 7 with the hand 26.5 %, g1 ankle pitch 27 %, Solo12
+#: base 48 %); a third capsule saves ≤ 18 % on each of the latter. The threshold sits in the gap.
+MIN_SAVING = 0.23
+
+#: Cut positions tried along each principal axis, as fractions of the part's extent.
+_CUT_FRACTIONS = np.linspace(0.1, 0.9, 9)
+#: Candidate cuts (ranked by the cheap PCA capsules) that get the full SLSQP fit.
+_REFINED_CUTS = 2
+
+
+def check_capsule_count(count, where: str = "count", max_count: int = MAX_CAPSULES_PER_BODY) -> int:
+    """``count`` as an int in [1, max_count]; anything else (bool, float, text, 0, huge) is refused."""
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= max_count:
+        raise InputError(f"{where} must be a whole number of capsules from 1 to {max_count}, got {count!r}; "
+                         f"write e.g. count = 2 (1 is one capsule around the whole body)")
+    return int(count)
+
+
+def union_coverage_margin(capsules, vertices) -> float:
+    """``max_i min_c (d(v_i, segment_c) − r_c)`` (m); ≤ 0 means every vertex is inside the union.
+    For one capsule this is :func:`coverage_margin`."""
+    v = _check_vertices(vertices)
+    caps = list(capsules)
+    if not caps:
+        raise InputError("union_coverage_margin needs at least one capsule")
+    if len(caps) == 1:
+        return coverage_margin(caps[0], v)
+    gaps = np.stack([point_segment_distance(v, c.a, c.b) - c.radius for c in caps])
+    return float(np.max(np.min(gaps, axis=0)))
+
+
+def _uniform_in_capsule(capsule: Capsule, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` points uniformly distributed inside ``capsule`` (link frame): the cylinder or the two
+    caps chosen by their share of the volume, each sampled exactly (no rejection)."""
+    r, length = capsule.radius, capsule.length
+    cyl = math.pi * r * r * length
+    in_cyl = rng.random(n) < cyl / (cyl + 4.0 / 3.0 * math.pi * r**3)
+    local = np.empty((n, 3))
+    m = int(in_cyl.sum())
+    rho, phi = r * np.sqrt(rng.random(m)), 2.0 * math.pi * rng.random(m)
+    local[in_cyl] = np.column_stack([rho * np.cos(phi), rho * np.sin(phi), length * (rng.random(m) - 0.5)])
+    k = n - m
+    ball = rng.normal(size=(k, 3))
+    ball *= (r * np.cbrt(rng.random(k)) / np.linalg.norm(ball, axis=1))[:, None]
+    ball[:, 2] += np.sign(ball[:, 2]) * 0.5 * length  # upper half-ball → cap at b, lower → cap at a
+    local[~in_cyl] = ball
+    rot, center = capsule.frame()
+    return local @ rot.T + center
+
+
+def union_volume(capsules, *, samples: int = 20_000, seed: int = 0) -> float:
+    """Volume (m³) of the union of ``capsules``: exact for one, else ``Σ_c V_c · mean(1 / n(p))``
+    over ``samples`` points ``p`` uniform in each capsule ``c``, ``n(p)`` the number of capsules
+    containing ``p`` (unbiased; fixed seed, so deterministic). Relative error ≈ overlap / √samples."""
+    caps = list(capsules)
+    if len(caps) == 1:
+        return caps[0].volume
+    rng = np.random.default_rng(seed)
+    total = 0.0
+    for c in caps:
+        if c.volume == 0:
+            continue
+        p = _uniform_in_capsule(c, samples, rng)
+        inside = sum((point_segment_distance(p, o.a, o.b) <= o.radius).astype(int) for o in caps)
+        total += c.volume * float(np.mean(1.0 / np.maximum(inside, 1)))
+    return total
+
+
+def _principal_axes(x: np.ndarray) -> np.ndarray:
+    """Rows: the principal directions of ``x`` (3, 3), signs fixed (largest component positive)."""
+    _, _, vt = np.linalg.svd(x - x.mean(axis=0), full_matrices=False)
+    axes = np.zeros((3, 3))
+    axes[: len(vt)] = vt
+    for i in range(3):
+        if not np.any(axes[i]):
+            axes[i, i] = 1.0
+        j = int(np.argmax(np.abs(axes[i])))
+        axes[i] *= np.sign(axes[i, j])
+    return axes
+
+
+def _hull_edges(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (M, 3) of the convex hull of ``x`` and index pairs (E, 2) among them that include
+    every edge of the hull (the edges of its triangulated facets; for a flat or collinear cloud,
+    every pair of the extreme points of its 2-D hull)."""
+    try:
+        hull = ConvexHull(x)
+    except QhullError:  # flat or collinear: the extreme points of the 2-D hull in its plane
+        rel = x - x.mean(axis=0)
+        plane = rel @ _principal_axes(x)[:2].T
+        try:
+            corners = x[ConvexHull(plane).vertices]
+        except QhullError:  # collinear: the two ends
+            h = rel @ _principal_axes(x)[0]
+            corners = x[[int(np.argmin(h)), int(np.argmax(h))]]
+        corners = np.unique(corners, axis=0)
+        i, j = np.triu_indices(len(corners), 1)
+        return corners, np.column_stack([i, j])
+    simplices = hull.simplices
+    edges = np.vstack([simplices[:, [0, 1]], simplices[:, [1, 2]], simplices[:, [0, 2]]])
+    edges = np.unique(np.sort(edges, axis=1), axis=0)
+    index = -np.ones(len(x), dtype=int)
+    index[hull.vertices] = np.arange(len(hull.vertices))
+    return x[hull.vertices], index[edges]
+
+
+def _cut(points: np.ndarray, edges: np.ndarray, axis: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices of the two convex pieces of ``hull(points)`` on either side of the plane
+    ``x · axis = level``: the hull vertices on that side plus the points where hull edges cross
+    the plane (shared by both pieces), so the two pieces together are the whole hull."""
+    s = points @ axis - level
+    i, j = edges[:, 0], edges[:, 1]
+    crossing = (s[i] < 0) != (s[j] < 0)
+    i, j = i[crossing], j[crossing]
+    w = s[i] / (s[i] - s[j])
+    on_plane = points[i] + w[:, None] * (points[j] - points[i])
+    return np.vstack([points[s <= 0], on_plane]), np.vstack([points[s > 0], on_plane])
+
+
+def _split(part: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, Capsule, Capsule] | None:
+    """The best cut of the convex hull of ``part`` in two by a plane normal to one of its
+    principal axes: candidate cuts are ranked by the volumes of their two PCA capsules, the best
+    few are fitted fully, and the one with the smallest sum of volumes wins. Returns
+    ``(volume sum, points of piece 1, of piece 2, capsule 1, capsule 2)``, or ``None`` if the
+    part is a single point."""
+    points, edges = _hull_edges(part)
+    if len(points) < 2:
+        return None
+    candidates = []
+    for axis in _principal_axes(points):
+        h = points @ axis
+        lo, hi = float(h.min()), float(h.max())
+        if hi - lo <= 1e-9 * max(1.0, float(np.max(np.abs(points)))):
+            continue
+        for fraction in _CUT_FRACTIONS:
+            first, second = _cut(points, edges, axis, lo + fraction * (hi - lo))
+            score = pca_capsule(first).volume + pca_capsule(second).volume
+            candidates.append((score, len(candidates), first, second))
+    if not candidates:
+        return None
+    best = None
+    for _, _, first, second in sorted(candidates, key=lambda c: (c[0], c[1]))[:_REFINED_CUTS]:
+        cap_first, cap_second = fit_capsule(first), fit_capsule(second)
+        total = cap_first.volume + cap_second.volume
+        if best is None or total < best[0]:
+            best = (total, first, second, cap_first, cap_second)
+    return best
+
+
+def _greedy_fits(v: np.ndarray, max_count: int):
+    """Yield the capsules for k = 1, 2, …, max_count. The body is its convex hull, cut into convex
+    pieces: each step cuts in two the piece whose best cut (:func:`_split`) saves the most volume,
+    and each piece gets its own capsule, which covers the piece (it covers the piece's vertices and
+    a capsule is convex). So the union covers the whole hull, every mesh face included."""
+    parts = [v]
+    capsules = [fit_capsule(v)]
+    yield list(capsules)
+    splits: dict[int, tuple | None] = {}
+    while len(capsules) < max_count:
+        for i, part in enumerate(parts):
+            if i not in splits:
+                splits[i] = _split(part)
+        options = [(capsules[i].volume - s[0], -i) for i, s in splits.items() if s is not None]
+        if not options:
+            raise InputError(f"the vertices are a single point: ask for 1 capsule, not {max_count}")
+        i = -max(options)[1]
+        _, first, second, cap_first, cap_second = splits[i]
+        parts[i], capsules[i] = first, cap_first
+        parts.append(second)
+        capsules.append(cap_second)
+        del splits[i]  # its two pieces are examined on the next step
+        yield list(capsules)
+
+
+def fit_capsules(vertices, count: int) -> list[Capsule]:
+    """``count`` capsules whose union covers every vertex of an (N, 3) cloud (link frame, m).
+
+    The convex hull of the cloud is cut recursively into convex pieces by planes normal to a
+    piece's principal axes (each cut chosen to minimise the two pieces' capsule volumes, the piece
+    whose cut saves most cut first), and each piece gets :func:`fit_capsule`. The union covers the
+    whole hull (so every mesh face, not only every vertex): :func:`union_coverage_margin` ≤ 0 up
+    to round-off. ``count = 1`` is :func:`fit_capsule`.
+    Deterministic (no randomness); capsules in the order the parts were made.
+    """
+    v = _check_vertices(vertices)
+    count = check_capsule_count(count)
+    fits = None
+    for fits in _greedy_fits(v, count):
+        pass
+    return fits
+
+
+def fit_body_capsules(vertices, max_count: int = 3, min_saving: float = MIN_SAVING) -> list[Capsule]:
+    """The capsules of a body with ``k`` chosen by the volume it saves: ``k + 1`` capsules
+    (:func:`fit_capsules`) replace ``k`` only when the union's volume (:func:`union_volume`)
+    drops by at least ``min_saving`` (a share, default :data:`MIN_SAVING`) of the ``k``-capsule
+    volume; at most ``max_count``. Deterministic."""
+    v = _check_vertices(vertices)
+    max_count = check_capsule_count(max_count, "max_count")
+    if isinstance(min_saving, bool) or not isinstance(min_saving, (int, float)) or not 0 < min_saving < 1:
+        raise InputError(f"min_saving must be a share in (0, 1), got {min_saving!r}")
+    chosen, volume = None, None
+    try:
+        for fits in _greedy_fits(v, max_count):
+            new = union_volume(fits)
+            if chosen is not None and new > (1.0 - min_saving) * volume:
+                break
+            chosen, volume = fits, new
+    except InputError:  # no further cut possible: keep what we have
+        pass
+    return chosen

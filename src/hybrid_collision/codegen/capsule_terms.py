@@ -1,5 +1,8 @@
 """Symbolic distance and Jacobian row of one capsule pair (paper §II-B, §II-C, eq. 2–3).
 
+A body with several capsules gives one row per capsule pair (``A#0:B``, ``A#1:B``, …): each row is
+an ordinary capsule pair here, with the capsule it names (:func:`row_capsule`).
+
 Distance: the shared segment kernel (:func:`~hybrid_collision.capsules.segment.closest_parameters`)
 gives the witness parameters, then ``d = ‖s_b − s_a‖ − r_a − r_b``. The normal is selected exactly
 as :func:`~hybrid_collision.capsules.segment.contact_normal` selects it (apart: the witness
@@ -39,6 +42,7 @@ from hybrid_collision.capsules.segment import (
     closest_parameters,
 )
 from hybrid_collision.codegen.kinematics import SymbolicKinematics
+from hybrid_collision.errors import ConfigError
 
 #: Squared segment distance at or below which the segments intersect (``TINY_DIST²``).
 TINY_DIST_SQ = TINY_DIST * TINY_DIST
@@ -98,6 +102,18 @@ class SymbolicCapsule:
     end: ca.SX
     radius: float
     length_sq: float
+
+
+def row_capsule(capsules, body: str, index: int | None, row: str):
+    """The capsule a row names: the body's only one (``index`` None) or capsule ``index`` of several."""
+    from hybrid_collision.capsules.model import capsules_of
+
+    if body not in capsules:
+        raise ConfigError(f"capsule pair {row!r}: no capsule for body {body!r}")
+    caps = capsules_of(capsules[body], body)
+    if (index is None) != (len(caps) == 1) or (index is not None and not 0 <= index < len(caps)):
+        raise ConfigError(f"capsule pair {row!r}: body {body!r} has {len(caps)} capsule(s), the row names {index!r}")
+    return caps[0 if index is None else index]
 
 
 def symbolic_capsule(kin: SymbolicKinematics, frame_id: int, body: str, capsule, ops) -> SymbolicCapsule:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from hybrid_collision.codegen.capsule_terms import JointMoments, capsule_pair_terms, symbolic_capsule
+from hybrid_collision.codegen.capsule_terms import JointMoments, capsule_pair_terms, row_capsule, symbolic_capsule
 from hybrid_collision.codegen.casadi_ops import CasadiOps
 from hybrid_collision.codegen.kinematics import SymbolicKinematics
 from hybrid_collision.controller import FORCE_BOUND
@@ -142,12 +142,11 @@ def build_model_functions(model) -> ModelFunctions:
     distances, rows = [], []
     caps = {}
     for pair in model.capsule_pairs:
-        for body in (pair.body_a, pair.body_b):
-            if body not in caps:
-                if body not in model.capsules:
-                    raise ConfigError(f"capsule pair {pair.name!r}: no capsule for body {body!r}")
-                caps[body] = symbolic_capsule(kin, model.robot.body_frame_id(body), body, model.capsules[body], ops)
-        terms = capsule_pair_terms(kin, moments, caps[pair.body_a], caps[pair.body_b], ops)
+        for body, index in ((pair.body_a, pair.index_a), (pair.body_b, pair.index_b)):
+            if (body, index) not in caps:
+                caps[body, index] = symbolic_capsule(kin, model.robot.body_frame_id(body), body,
+                                                     row_capsule(model.capsules, body, index, pair.name), ops)
+        terms = capsule_pair_terms(kin, moments, caps[pair.body_a, pair.index_a], caps[pair.body_b, pair.index_b], ops)
         distances.append(terms.distance)
         rows.append(terms.jacobian)
     for pair in model.learned_pairs:

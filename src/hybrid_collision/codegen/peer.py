@@ -7,29 +7,33 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from hybrid_collision.codegen.capsule_terms import row_capsule
+
 
 class CapsulePeer:
-    """``pin.computeDistances`` over one coal ``Capsule`` per body (the model's fitted capsules,
-    same placement) and one collision pair per capsule pair of the model, in its order."""
+    """``pin.computeDistances`` over one coal ``Capsule`` per capsule of the model (same
+    placement) and one collision pair per capsule row of the model, in its order."""
 
     def __init__(self, model) -> None:
         robot = model.robot
         self.model = robot.model
         self.geometry = pin.GeometryModel()
-        ids: dict[str, int] = {}
+        ids: dict[tuple[str, int | None], int] = {}
         for pair in model.capsule_pairs:
-            for body in (pair.body_a, pair.body_b):
-                if body in ids:
+            for body, index in ((pair.body_a, pair.index_a), (pair.body_b, pair.index_b)):
+                if (body, index) in ids:
                     continue
-                capsule = model.capsules[body]
+                capsule = row_capsule(model.capsules, body, index, pair.name)
                 frame_id = robot.body_frame_id(body)
                 frame = self.model.frames[frame_id]
                 rotation, center = capsule.frame()
                 placement = frame.placement * pin.SE3(rotation, center)
                 shape = coal.Capsule(capsule.radius, capsule.length)  # coal: full length of the segment
-                ids[body] = self.geometry.addGeometryObject(
-                    pin.GeometryObject(f"{body}_capsule", frame.parentJoint, frame_id, placement, shape))
-            self.geometry.addCollisionPair(pin.CollisionPair(ids[pair.body_a], ids[pair.body_b]))
+                label = body if index is None else f"{body}#{index}"
+                ids[body, index] = self.geometry.addGeometryObject(
+                    pin.GeometryObject(f"{label}_capsule", frame.parentJoint, frame_id, placement, shape))
+            self.geometry.addCollisionPair(pin.CollisionPair(ids[pair.body_a, pair.index_a],
+                                                             ids[pair.body_b, pair.index_b]))
         self.data = self.model.createData()
         self.geometry_data = pin.GeometryData(self.geometry)
         self.n_pairs = len(model.capsule_pairs)

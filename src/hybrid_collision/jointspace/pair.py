@@ -231,6 +231,30 @@ class JointSpacePair:
         q[:, self.joint_indices] = qr
         return q
 
+    def project(self, q) -> np.ndarray:
+        """An actuated configuration (nq,) (a full floating-base q is accepted too) → its qR (k,),
+        periodic coordinates wrapped into the box."""
+        q = np.asarray(self.robot.actuated_q(q, "q"), dtype=float).reshape(-1)
+        if q.shape != (self.robot.nq,):
+            raise InputError(f"q must be one configuration of {self.robot.nq} joints, got shape {q.shape}")
+        return self.wrap(q[self.joint_indices][None, :])[0]
+
+    def in_box(self, qr) -> np.ndarray:
+        """(N,) True where qR lies in the box (bounded sides within :data:`LIMIT_TOLERANCE`)."""
+        qr = self.check_qr(qr)
+        bounded = ~self.periodic
+        lo, hi = self.lower[bounded] - LIMIT_TOLERANCE, self.upper[bounded] + LIMIT_TOLERANCE
+        return np.all((qr[:, bounded] >= lo) & (qr[:, bounded] <= hi), axis=1)
+
+    def held_joints_moved(self, q) -> list[str]:
+        """Joints that move bodies A relative to B but are not in ``joints`` (held at ``q_rest``)
+        whose value in the actuated configuration ``q`` differs from ``q_rest``: the pair's model
+        does not see them there."""
+        q = np.asarray(self.robot.actuated_q(q, "q"), dtype=float).reshape(-1)
+        moving = self.robot.joints_between(self.bodies_a, self.bodies_b)
+        return [j for j in moving if j not in self.joints
+                and abs(q[self.robot.joint_index(j)] - self.q_rest[self.robot.joint_index(j)]) > LIMIT_TOLERANCE]
+
     def uniform(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """``n`` configurations uniform in the box (periodic sides half-open)."""
         return self.joint_box.uniform(n, rng)
