@@ -196,3 +196,126 @@ def test_build_takes_the_solo12_file(solo, tmp_path):
 
     model = load_model(str(out), backend="numpy")
     assert set(model.pair_names) == set(load_config(result.path).pair_names)
+
+
+# ---------------------------------------------------------------------------------------------
+# mirrors: a joint-space pair reusing an earlier pair's network under sign flips
+
+#: DESIGN §9 (the paper's sign flips of (HAA, HFE, KFE), FL → each leg), not init's own output.
+PAPER_SIGNS = {"FL": (1, 1, 1), "FR": (-1, 1, 1), "HL": (1, -1, -1), "HR": (-1, -1, -1)}
+
+
+def test_solo12_mirrors_reuse_the_fl_networks_under_the_papers_flips(solo):
+    result, robot = solo
+    joint = {p["bodies_b"][0]: p for p in result.joint_space_pairs}
+    for part, k in (("UPPER_LEG", 2), ("LOWER_LEG", 3)):
+        assert "mirror_of" not in joint[f"FL_{part}"]
+        for leg in ("FR", "HL", "HR"):
+            pair = joint[f"{leg}_{part}"]
+            assert pair["mirror_of"] == f"base_link:FL_{part}", (leg, part)
+            assert tuple(pair["mirror_signs"]) == PAPER_SIGNS[leg][:k], (leg, part)
+            assert pair["joints"] == [f"{leg}_{j}" for j in ("HAA", "HFE", "KFE")[:k]]
+            assert "Mirror of base_link:FL_" in pair["reason"]
+    config = load_config(result.path)
+    validate_against_robot(config, robot)
+    trained = [p.name for p in config.joint_space_pairs if p.mirror_of is None]
+    assert trained == ["base_link:FL_UPPER_LEG", "base_link:FL_LOWER_LEG"]
+    # a network serving four legs is trained from several initialisations, a mirror trains none
+    for pair in config.joint_space_pairs:
+        restarts = pair.approximator.options.get("n_restarts", 1)
+        assert (restarts >= 2) == (pair.mirror_of is None), pair.name
+    mirrored = config.joint_space_pair("base_link:HR_LOWER_LEG")
+    assert mirrored.mirror_of == "base_link:FL_LOWER_LEG" and mirrored.mirror_signs == (-1.0, -1.0, -1.0)
+    # the evidence, checked here on the meshes: labels of HR at q and of FL at s·q agree
+    fl, hr = _Checker(robot, [("base_link", "FL_LOWER_LEG")]), _Checker(robot, [("base_link", "HR_LOWER_LEG")])
+    q = result.q[:300]
+    flipped = q.copy()
+    flipped[:, [robot.joint_index(f"FL_{j}") for j in ("HAA", "HFE", "KFE")]] = \
+        -q[:, [robot.joint_index(f"HR_{j}") for j in ("HAA", "HFE", "KFE")]]
+    assert np.mean(fl(flipped)[:, 0] == hr(q)[:, 0]) >= 0.99
+
+
+def test_structural_twins_that_are_not_mirrors_are_rejected():
+    """UR5's base:upper_arm (pan, lift) and forearm:wrist_2 (wrist 1, 2) have the same structure
+    (two revolute joints on one side, boxes one full turn) and similar collision shares, but their
+    meshes have nothing in common: no sign flip makes their labels agree, so no mirror."""
+    result = init_config("ur5", None, samples=SAMPLES, seed=0, progress=False)
+    robot = load_robot("ur5")
+    pairs = {(p["bodies_a"][0], p["bodies_b"][0]): p for p in result.joint_space_pairs}
+    one, two = pairs[("base_link", "upper_arm_link")], pairs[("forearm_link", "wrist_2_link")]
+    assert len(one["joints"]) == len(two["joints"]) == 2 and one["box"] == two["box"]
+    assert not any("mirror_of" in p for p in result.joint_space_pairs)
+    labels_two = _Checker(robot, [("forearm_link", "wrist_2_link")])(result.q)[:, 0]
+    check_one = _Checker(robot, [("base_link", "upper_arm_link")])
+    assert labels_two.sum() >= 20  # enough collisions to be compared at all
+    idx_one = [robot.joint_index(j) for j in one["joints"]]
+    idx_two = [robot.joint_index(j) for j in two["joints"]]
+    for signs in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+        q = result.q.copy()
+        q[:, idx_one] = np.array(signs) * result.q[:, idx_two]
+        labels_one = check_one(q)[:, 0]
+        assert np.sum(labels_one != labels_two) > 0.5 * np.sum(labels_one | labels_two), signs
+
+
+def test_labels_that_do_not_agree_are_rejected(solo, monkeypatch):
+    """The decision rests on the labels, not on the collision share: FR's lower-leg labels taken at
+    other configurations (same share) are no mirror of FL's; nor are FR's own labels with three
+    of them made wrong far from contact (within the 10 % budget, but the surfaces differ there)."""
+    import coal
+
+    from hybrid_collision.init_config import _bodies, _find_mirrors, _sampling_ranges
+
+    result, robot = solo
+    legs = ("FL_LOWER_LEG", "FR_LOWER_LEG")
+    pairs = [dict(p, joints=[f"{p['bodies_b'][0][:2]}_{j}" for j in ("HAA", "HFE", "KFE")])
+             for p in result.joint_space_pairs if p["bodies_b"][0] in legs]
+    bodies = _bodies(robot)
+    index = {b.name: i for i, b in enumerate(bodies)}
+    candidates = [(index["base_link"], index[leg]) for leg in legs]
+    mesh = np.stack([result.mesh_collision[f"base_link:{leg}"] for leg in legs], axis=1)
+    ranges = _sampling_ranges(robot)
+    found = _find_mirrors(robot, bodies, candidates, pairs, result.q, mesh, ranges)
+    assert set(found) == {1} and found[1].signs == PAPER_SIGNS["FR"]
+    shuffled = mesh.copy()
+    shuffled[:, 1] = np.random.default_rng(0).permutation(mesh[:, 1])
+    assert _find_mirrors(robot, bodies, candidates, pairs, result.q, shuffled, ranges) == {}
+
+    data, geom = robot.model.createData(), robot.collision_model
+    gdata = pin.GeometryData(geom)
+    objects = geom.geometryObjects
+
+    def clearance(s):  # exact mesh distance of base_link and FR_LOWER_LEG at sample s
+        pin.updateGeometryPlacements(robot.model, data, geom, gdata, result.q[s])
+        tf = [coal.Transform3s(m.rotation, m.translation) for m in gdata.oMg]
+        return min(coal.distance(objects[a].geometry, tf[a], objects[b].geometry, tf[b], coal.DistanceRequest(),
+                                 coal.DistanceResult())
+                   for a in robot.body_geometry_ids("base_link") for b in robot.body_geometry_ids("FR_LOWER_LEG"))
+
+    far = np.flatnonzero(~mesh[:, 1])[:3]
+    assert min(clearance(s) for s in far) > 0.01  # ≥ 1 cm from contact: no mesh asymmetry explains them
+    wrong = mesh.copy()
+    wrong[far, 1] = True
+    assert len(far) < 0.1 * np.sum(wrong[:, 0] | wrong[:, 1])
+    assert _find_mirrors(robot, bodies, candidates, pairs, result.q, wrong, ranges) == {}
+    # ... and it is the clearance test that rejects them: without it they would pass
+    import importlib
+
+    init_module = importlib.import_module("hybrid_collision.init_config")  # the module, not the function
+    monkeypatch.setattr(init_module, "MIRROR_CLEARANCE", 1.0)
+    assert set(_find_mirrors(robot, bodies, candidates, pairs, result.q, wrong, ranges)) == {1}
+
+
+def test_joints_are_matched_by_the_tree_not_by_names():
+    """The path between two bodies, seen from either body, maps joint by joint onto its twin's."""
+    from hybrid_collision.init_config import _correspondences, _path_sides
+
+    robot = load_robot("solo12")
+    model = robot.model
+    jid = model.getJointId
+    base, fl, fr = 0, jid("FL_HFE"), jid("FR_HFE")
+    expected = {jid("FL_HAA"): jid("FR_HAA"), jid("FL_HFE"): jid("FR_HFE")}
+    assert _correspondences(model, _path_sides(model, base, fl), _path_sides(model, base, fr)) == [expected]
+    assert _correspondences(model, _path_sides(model, base, fl), _path_sides(model, fr, base)) == [expected]
+    # a path of another shape (one joint on each side of the base) matches nothing
+    assert _correspondences(model, _path_sides(model, base, fl),
+                            _path_sides(model, jid("FL_HAA"), jid("FR_HAA"))) == []

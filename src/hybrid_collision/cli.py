@@ -356,7 +356,8 @@ def cmd_init(args) -> int:
     result = init_config(args.robot, path, srdf=args.srdf, package_dirs=args.package_dir or None,
                          samples=DEFAULT_SAMPLES if args.samples is None else args.samples, seed=args.seed,
                          lost_range_threshold=threshold, progress=_progress(args))
-    keep = ("a", "b", "bodies_a", "bodies_b", "joints", "reason", "mesh_collision_pct", "capsule_lost_pct")
+    keep = ("a", "b", "bodies_a", "bodies_b", "joints", "reason", "mesh_collision_pct", "capsule_lost_pct",
+            "mirror_of", "mirror_signs")
     summary = {
         "path": result.path,
         "robot": result.robot,
@@ -366,6 +367,7 @@ def cmd_init(args) -> int:
         "samples": result.samples,
         "seed": result.seed,
         "seconds": result.seconds,
+        "mirror_seconds": result.mirror_seconds,
     }
     if args.json:
         _print_json(json_safe(summary))
@@ -374,7 +376,8 @@ def cmd_init(args) -> int:
           f"joint-space pairs, {len(result.skipped)} pairs skipped ({result.samples} samples, "
           f"{result.seconds:.1f} s)")
     for p in result.joint_space_pairs:
-        print(f"  joint-space {'+'.join(p['bodies_a'])}:{'+'.join(p['bodies_b'])} over {', '.join(p['joints'])}")
+        mirror = f" (mirror of {p['mirror_of']})" if p.get("mirror_of") else ""
+        print(f"  joint-space {'+'.join(p['bodies_a'])}:{'+'.join(p['bodies_b'])} over {', '.join(p['joints'])}{mirror}")
     print(f"next: hybrid-collision build {result.path} -o {Path(result.path).with_suffix('.npz')}")
     return 0
 

@@ -17,6 +17,12 @@ A pair whose meshes collide somewhere becomes
 * a **capsule pair** otherwise.
 
 Pairs that never collide in the samples (or collide in every one) go to ``skipped`` with the reason.
+
+A joint-space pair whose exact mesh labels agree, on the sampled configurations, with an earlier
+pair's under a sign flip s of its joints (label(P2, q) = label(P1, s·q), the boxes mapped onto each
+other by s) reuses that pair's network (``mirror_of``, ``mirror_signs``): left and right legs. The
+joints of the two pairs are matched by their place on the kinematic-tree path between the bodies,
+never by their names; the tolerances are the ``MIRROR_*`` constants.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ import numpy as np
 import pinocchio as pin
 
 from hybrid_collision.errors import InputError, RobotError
+from hybrid_collision.files import atomic_write_text
 from hybrid_collision.robot import joints_on_path, srdf_adjacent_links
 from hybrid_collision.validation import positive_int
 
@@ -80,6 +87,7 @@ class InitResult:
     seed: int = 0
     seconds: float = 0.0
     exact_checks: int = 0
+    mirror_seconds: float = 0.0  # spent looking for mirrored joint-space pairs
     q: np.ndarray | None = field(default=None, repr=False)  # (samples, n) the sampled configurations
     mesh_collision: dict = field(default_factory=dict, repr=False)  # candidate pair → (samples,) bool
 
@@ -94,6 +102,7 @@ class InitResult:
             "seed": self.seed,
             "seconds": self.seconds,
             "exact_checks": self.exact_checks,
+            "mirror_seconds": self.mirror_seconds,
         }
 
 
@@ -139,11 +148,14 @@ def _srdf_path_of(name: str) -> str | None:
 
 
 def _sampling_ranges(robot) -> np.ndarray:
-    """(n, 2) ranges to sample each joint in: its limits, a revolute range wider than 2π cut to
-    [-π, π] (the same configurations)."""
+    """(n, 2) ranges to sample each joint of q in: its limits, a revolute range wider than 2π cut to
+    [-π, π] (the same configurations; a continuous joint's limits are [-π, π]). Mimic joints have
+    no coordinate (they follow their leader)."""
     lo, hi = robot.lower_limits, robot.upper_limits
     out = np.empty((robot.nq, 2))
     for j in range(1, robot.model.njoints):
+        if robot.model.joints[j].nq == 0:
+            continue
         idx = robot.model.joints[j].idx_q
         kind = robot.model.joints[j].shortname()
         revolute = not kind.startswith("JointModelP")
@@ -266,6 +278,191 @@ def _local_search(sampler: _Sampler, q: np.ndarray, caps_d: np.ndarray, k: int, 
 
 
 # ----------------------------------------------------------------------------------------------
+# mirrors: a joint-space pair that reuses an earlier pair's network under sign flips
+
+#: A joint-space pair mirrors an earlier one when, under a sign flip s of its joints, the exact mesh
+#: labels label(P2, q) and label(P1, s·q) differ in at most this share of the samples where either
+#: pair collides, ...
+MIRROR_DISAGREEMENT = 0.10
+#: ... every differing sample is within this distance of contact (m) on its free side (the two
+#: collision surfaces coincide up to the meshes' own asymmetry), ...
+MIRROR_CLEARANCE = 5e-3
+#: ... and each pair collides in at least this many samples (fewer cannot tell a mirror from chance).
+#: On 3000 samples, left/right twins of Solo12, Go1, G1 and Talos differ in ≤ 4.4 % of those samples,
+#: all within 3.2 mm of contact; a wrong flip of the same twins in ≥ 14 %, and UR5's pairs of the same
+#: shape but other bodies in 100 %.
+MIRROR_MIN_COLLIDING = 20
+#: A network that also serves mirrored pairs is trained from this many initialisations (the best by
+#: the approximator's lost-range proxy kept): an unlucky one would cost every pair that reuses it.
+MIRROR_SOURCE_RESTARTS = 2
+#: Configurations checked at a time; a flip is dropped as soon as it cannot pass.
+_MIRROR_CHUNK = 512
+
+
+@dataclass
+class _Mirror:
+    """An earlier pair whose network a joint-space pair reuses."""
+
+    source: int  # index of the source among the joint-space pairs
+    order: list[int]  # this pair's path joints (ids), in the order of the source's joints
+    signs: tuple[int, ...]
+    n_disagree: int
+    n_colliding: int  # samples where either pair collides
+    max_clearance: float  # largest free-side mesh distance over the differing samples (m)
+
+
+def _path_sides(model, joint_a: int, joint_b: int) -> tuple[list[int], list[int]]:
+    """The joints between two bodies on each side of their common ancestor, from it outward."""
+    sa, sb = list(model.supports[joint_a]), list(model.supports[joint_b])
+    return [j for j in sa if j not in sb], [j for j in sb if j not in sa]
+
+
+def _correspondences(model, sides_1, sides_2) -> list[dict[int, int]]:
+    """Joint maps source → pair that respect the kinematic structure: the joints on A's side of
+    the common ancestor onto A's (or, bodies swapped, onto B's), in order outward, same joint kind."""
+    (a1, b1), (a2, b2) = sides_1, sides_2
+    maps = []
+    for x2, y2 in ((a2, b2), (b2, a2)):
+        if len(x2) == len(a1) and len(y2) == len(b1):
+            m = dict(zip(a1 + b1, x2 + y2))
+            if m not in maps and all(_prismatic(model, j) == _prismatic(model, m[j]) for j in m):
+                maps.append(m)
+    return maps
+
+
+def _prismatic(model, joint: int) -> bool:
+    """A prismatic joint (any axis); the others are revolute (any axis: a mirrored leg's joint may
+    turn about another axis of its own frame)."""
+    return model.joints[joint].shortname().startswith("JointModelP")
+
+
+def _box_maps(box_1: np.ndarray, box_2: np.ndarray, sign: int, periodic_1: bool, periodic_2: bool) -> bool:
+    """Whether ``sign`` maps the side ``box_2`` onto ``box_1`` (periodic sides: any full turn)."""
+    if periodic_1 or periodic_2:
+        return periodic_1 and periodic_2
+    target = box_2 if sign > 0 else -box_2[::-1]
+    return bool(np.all(np.abs(target - box_1) <= 1e-9 * max(1.0, float(np.max(np.abs(box_1))))))
+
+
+def _find_mirrors(rob, bodies: list[_Body], candidates: list[tuple[int, int]], joint_pairs: list[dict],
+                  q: np.ndarray, mesh: np.ndarray, ranges: np.ndarray) -> dict[int, _Mirror]:
+    """For each joint-space pair, an earlier (non-mirrored) pair with as many joints whose exact mesh
+    labels agree with its own under a sign flip, on the sampled configurations (module constants
+    ``MIRROR_*``); the flip with the fewest differing samples, then the fewest sign changes."""
+    import itertools
+
+    from hybrid_collision.jointspace.oracle import CollisionOracle
+    from hybrid_collision.jointspace.pair import JointSpacePair
+
+    model = rob.model
+    column = {(bodies[i].name, bodies[j].name): k for k, (i, j) in enumerate(candidates)}
+    body_of = {b.name: b for b in bodies}
+    info = []
+    for pair in joint_pairs:
+        a, b = body_of[pair["bodies_a"][0]], body_of[pair["bodies_b"][0]]
+        ids = [model.getJointId(name) for name in pair["joints"]]
+        sides = _path_sides(model, a.joint, b.joint)
+        # joints standing in for mimic joints of the path: no tree structure to match them by, no mirror
+        eligible = sorted(ids) == sorted(sides[0] + sides[1])
+        info.append({"column": column[(a.name, b.name)], "ids": ids, "sides": sides, "eligible": eligible})
+    oracles: dict[tuple, object] = {}
+
+    def oracle(p: int, ids: list[int]):
+        key = (p, tuple(ids))
+        if key not in oracles:
+            pair = joint_pairs[p]
+            box = np.array([ranges[model.joints[j].idx_q] for j in ids])
+            oracles[key] = CollisionOracle(JointSpacePair(
+                rob, pair["bodies_a"], pair["bodies_b"], [model.names[j] for j in ids], box=box,
+                q_rest=dict(pair["q_rest"])))
+        return oracles[key]
+
+    def periodic(j: int) -> bool:
+        lo_, hi_ = ranges[model.joints[j].idx_q]
+        return not _prismatic(model, j) and hi_ - lo_ >= 2 * math.pi - 1e-9
+
+    def flips(p2: int):
+        """(source, this pair's joints in the source's order, signs) to try, fewest sign changes first."""
+        n2 = int(mesh[:, info[p2]["column"]].sum())
+        for p1 in range(p2):
+            if p1 in mirrors or not info[p1]["eligible"] or len(info[p1]["ids"]) != len(info[p2]["ids"]):
+                continue
+            n1 = int(mesh[:, info[p1]["column"]].sum())
+            # agreeing labels leave the two counts apart by the disagreement budget plus sampling noise
+            if n1 < MIRROR_MIN_COLLIDING or abs(n1 - n2) > MIRROR_DISAGREEMENT * (n1 + n2) + 4 * math.sqrt(n1 + n2):
+                continue
+            ids_1 = info[p1]["ids"]
+            for m in _correspondences(model, info[p1]["sides"], info[p2]["sides"]):
+                order = [m[j] for j in ids_1]
+                for signs in sorted(itertools.product((1, -1), repeat=len(order)), key=lambda s: s.count(-1)):
+                    if all(_box_maps(ranges[model.joints[j1].idx_q], ranges[model.joints[j2].idx_q], s,
+                                     periodic(j1), periodic(j2)) for j1, j2, s in zip(ids_1, order, signs)):
+                        yield p1, order, signs
+
+    mirrors: dict[int, _Mirror] = {}
+    for p2 in range(len(joint_pairs)):
+        labels_2 = mesh[:, info[p2]["column"]]
+        if labels_2.sum() < MIRROR_MIN_COLLIDING or not info[p2]["eligible"]:
+            continue
+        best: _Mirror | None = None
+        for p1, order, signs in flips(p2):
+            source = oracle(p1, info[p1]["ids"])
+            qr_2 = q[:, [model.joints[j].idx_q for j in order]]
+            qr_1 = source.pair.wrap(qr_2 * np.array(signs, dtype=float))
+            agreement = _label_agreement(source, qr_1, labels_2)
+            if agreement is None or (best is not None and agreement[1] >= best.n_disagree):
+                continue
+            labels_1, differ, union = agreement
+            bad = np.flatnonzero(labels_1 != labels_2)
+            clearance = float(np.max(np.maximum(source.distance(qr_1[bad]), oracle(p2, order).distance(qr_2[bad])))
+                              ) if bad.size else 0.0
+            if clearance <= MIRROR_CLEARANCE:
+                best = _Mirror(p1, order, tuple(int(s) for s in signs), differ, union, clearance)
+                if differ == 0:
+                    break
+        if best is not None:
+            mirrors[p2] = best
+    return mirrors
+
+
+def _label_agreement(oracle, qr: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, int, int] | None:
+    """``oracle``'s labels at ``qr``, how many differ from ``labels`` and in how many samples either
+    collides; None as soon as the differing ones must exceed ``MIRROR_DISAGREEMENT`` of the latter."""
+    n = len(labels)
+    out = np.zeros(n, dtype=bool)
+    differ = union = 0
+    for start in range(0, n, _MIRROR_CHUNK):
+        stop = min(n, start + _MIRROR_CHUNK)
+        out[start:stop] = oracle.in_collision(qr[start:stop])
+        differ += int(np.sum(out[start:stop] != labels[start:stop]))
+        union += int(np.sum(out[start:stop] | labels[start:stop]))
+        if differ > MIRROR_DISAGREEMENT * (union + n - stop):  # even if every later sample collided
+            return None
+    return out, differ, union
+
+
+def _apply_mirror(model, pair: dict, source: dict, mirror: _Mirror, ranges: np.ndarray, samples: int) -> None:
+    """Write ``mirror`` into a joint-space pair entry: joints and box in the source's order,
+    ``mirror_of``, ``mirror_signs`` and the evidence in its reason."""
+    names = [model.names[j] for j in mirror.order]
+    pair["joints"] = names
+    pair["box"] = [tuple(float(x) for x in ranges[model.joints[j].idx_q]) for j in mirror.order]
+    source_name = f"{'+'.join(source['bodies_a'])}:{'+'.join(source['bodies_b'])}"
+    pair["mirror_of"] = source_name
+    pair["mirror_signs"] = list(mirror.signs)
+    pair["mirror"] = {"n_disagree": mirror.n_disagree, "n_colliding": mirror.n_colliding,
+                      "max_clearance_m": mirror.max_clearance}
+    flips = ", ".join(f"{'−' if s < 0 else '+'}{a}→{b}" for s, a, b in zip(mirror.signs, names, source["joints"]))
+    differ = (f"they differ in {mirror.n_disagree} ({100 * mirror.n_disagree / mirror.n_colliding:.2f} % of the "
+              f"{mirror.n_colliding} where either collides), each within {1000 * mirror.max_clearance:.2f} mm of "
+              "contact" if mirror.n_disagree else "none differs")
+    pair["reason"] += (f". Mirror of {source_name} (its network, under the sign flips {flips}): the exact mesh "
+                       f"labels agree on {samples - mirror.n_disagree} of {samples} samples; {differ} "
+                       f"(allowed: ≤ {100 * MIRROR_DISAGREEMENT:.0f} % of them, within "
+                       f"{1000 * MIRROR_CLEARANCE:.0f} mm); its own conservative offset is calibrated at build")
+
+
+# ----------------------------------------------------------------------------------------------
 # the config text
 
 
@@ -349,10 +546,14 @@ def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[d
                   "# Sampling sizes are modest so that a build takes minutes; for a production model raise them to",
                   "# n_random = 20000, n_surface = 4000, grid = 200 (2 joints) or n_random = 100000, n_surface = 20000,",
                   "# grid = 60 (3 joints), as in the built-in solo12 and talos configs, and drop max_iter and",
-                  "# tune_iter from the approximator (defaults 3000 and 2000). Pairs that mirror each other (left/right",
-                  "# legs) can share one network: see mirror_of / mirror_signs in the built-in solo12 config."]
+                  "# tune_iter from the approximator (defaults 3000 and 2000). A pair whose exact mesh labels agree with",
+                  "# an earlier pair's under sign flips of its joints (left/right legs) reuses that pair's network",
+                  "# (mirror_of, mirror_signs; its own offset is still calibrated on its own samples)."]
+    sources = {pair["mirror_of"] for pair in joint_pairs if pair.get("mirror_of")}
     for pair in joint_pairs:
         k = len(pair["joints"])
+        name = f"{'+'.join(pair['bodies_a'])}:{'+'.join(pair['bodies_b'])}"
+        restarts = f", n_restarts = {MIRROR_SOURCE_RESTARTS}" if name in sources else ""
         lines += ["", *_comment(pair["reason"]), "[[joint_space_pairs]]",
                   "bodies_a = [" + ", ".join(map(_toml_str, pair["bodies_a"])) + "]",
                   "bodies_b = [" + ", ".join(map(_toml_str, pair["bodies_b"])) + "]",
@@ -363,12 +564,18 @@ def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[d
         if pair["q_rest"]:
             lines.append("q_rest = { " + ", ".join(f"{j} = {_num(v)}" for j, v in pair["q_rest"].items())
                          + " }    # other joints, inside their limits (they do not move these bodies)")
+        if pair.get("mirror_of"):
+            lines += [f"mirror_of = {_toml_str(pair['mirror_of'])}   # its network under the sign flips below",
+                      "mirror_signs = [" + ", ".join(str(int(s)) for s in pair["mirror_signs"]) + "]"]
         sizes = MODEST_SIZES[k]
         lines += [f"n_random = {sizes['n_random']}",
                   f"n_surface = {sizes['n_surface']}",
                   f"grid = {sizes['grid']}",
                   "tolerance = 1e-3",
-                  f"approximator = {{ method = \"mlp\", hidden = {HIDDEN[k]}, {MODEST_TRAINING} }}"]
+                  f"approximator = {{ method = \"mlp\", hidden = {HIDDEN[k]}, {MODEST_TRAINING}{restarts} }}"]
+        if restarts:
+            lines.insert(len(lines) - 1, f"# n_restarts: this network also serves its mirrors; the best of "
+                                         f"{MIRROR_SOURCE_RESTARTS} initialisations is kept")
     if skipped:
         lines += ["", f"# ---- {len(skipped)} pairs not modelled:"]
         for item in skipped:
@@ -404,7 +611,8 @@ def _load(robot, srdf, package_dirs):
 
 def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: int = DEFAULT_SAMPLES,
                 seed: int = 0, lost_range_threshold: float = DEFAULT_LOST_RANGE_THRESHOLD,
-                name: str | None = None, local_search: bool = True, progress: bool | None = None) -> InitResult:
+                name: str | None = None, local_search: bool = True, mirrors: bool = True,
+                progress: bool | None = None) -> InitResult:
     """Find a robot's collidable body pairs by sampling and write a commented collision config.
 
     ``robot``: an example-robot-data name, a URDF path (with ``srdf``, ``package_dirs``) or a
@@ -414,6 +622,9 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
     a 2–3-joint pair may collide before it becomes a joint-space pair. ``local_search``: for pairs
     that never collided but whose capsules came within ``SEARCH_GAP``, also try perturbations of the
     joints between the bodies near the samples where the capsules came closest (rare contacts).
+    ``mirrors``: let a joint-space pair reuse an earlier pair's network (``mirror_of``) when their
+    exact mesh labels agree under a sign flip of the joints on the sampled configurations
+    (``MIRROR_*`` tolerances; joints matched by their place in the kinematic tree).
     The sampled configurations are in ``result.q`` and the labels in ``result.mesh_collision``.
     """
     from hybrid_collision.capsules.fit import fit_capsule
@@ -493,6 +704,9 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
     for k, (i, j) in enumerate(candidates):
         a, b = bodies[i], bodies[j]
         path = paths[(i, j)]
+        # the joints of q between the bodies: a mimic joint has no coordinate, it counts as its leader
+        path = sorted({model.getJointId(rob.mimic_of(model.names[p]).leader) if rob.mimic_of(model.names[p])
+                       else p for p in path})
         joints = [model.names[p] for p in path]
         n_mesh = int(mesh[:, k].sum())
         if n_mesh == 0 and k not in found:
@@ -526,7 +740,7 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
                 f"; {', '.join(turned)}: limits wider than 2π, so one full turn [-π, π] (a side of 2π wraps)"
                 if turned else "")
             for jid in range(1, model.njoints):
-                if jid in path:
+                if jid in path or model.joints[jid].nq == 0:  # nq 0: a mimic joint, not in q
                     continue
                 idx = model.joints[jid].idx_q
                 if not lo[idx] <= 0.0 <= hi[idx]:
@@ -539,11 +753,21 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
         else:
             if len(path) > 3:
                 why = f"{len(path)} joints between the bodies (> 3: too many for a joint-space pair)"
+            elif len(path) < 2:
+                why = (f"one joint of q between the bodies ({joints[0]}; the others are mimic joints following "
+                       "it): too few for a joint-space pair")
             else:
                 why = (f"capsules collide in only {100 * lost:.1f} % of the mesh-free samples "
                        f"(< {100 * threshold:.0f} %)")
             reason = f"capsule pair: {collide}; {why}"
             capsule_pairs.append({"a": a.name, "b": b.name, "reason": reason, **stats})
+
+    mirror_start = time.perf_counter()
+    if mirrors and len(joint_pairs) > 1:
+        found_mirrors = _find_mirrors(rob, bodies, candidates, joint_pairs, q, mesh, ranges)
+        for p2, mirror in found_mirrors.items():
+            _apply_mirror(model, joint_pairs[p2], joint_pairs[mirror.source], mirror, ranges, samples)
+    mirror_seconds = time.perf_counter() - mirror_start
 
     out_path = Path(output) if output is not None else None
     out_dir = out_path.parent if out_path is not None else Path.cwd()
@@ -551,7 +775,7 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
                    threshold, srdf_used, out_path.name if out_path is not None else f"{label}.toml")
     result = InitResult(path=str(out_path) if out_path is not None else None, robot=label, text=text,
                         capsule_pairs=capsule_pairs, joint_space_pairs=joint_pairs, skipped=skipped,
-                        samples=samples, seed=int(seed), exact_checks=exact, q=q,
+                        samples=samples, seed=int(seed), exact_checks=exact, mirror_seconds=mirror_seconds, q=q,
                         mesh_collision={f"{bodies[i].name}:{bodies[j].name}": mesh[:, k]
                                         for k, (i, j) in enumerate(candidates)})
     if not capsule_pairs and not joint_pairs:
@@ -560,7 +784,7 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
     if out_path is not None:
         try:
             out_path.parent.mkdir(parents=True, exist_ok=True)
-            out_path.write_text(text)
+            atomic_write_text(out_path, text)
         except OSError as exc:
             raise InputError(f"cannot write {str(out_path)!r}: {exc}") from None
     result.seconds = time.perf_counter() - start
