@@ -56,7 +56,7 @@ def builtin_dict(name: str) -> dict:
     return tomllib.loads((resources.files("hybrid_collision") / "robots" / f"{name}.toml").read_text())
 
 
-def small_config(name: str = "solo12", *, n_random=3000, n_surface=600, grid=40, mirror=False, legs=None,
+def small_config(name: str = "solo12_paper", *, n_random=3000, n_surface=600, grid=40, mirror=False, legs=None,
                  hidden=(8,), max_iter=300):
     data = builtin_dict(name)
     pairs = []

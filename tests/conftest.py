@@ -9,8 +9,8 @@ def solo12():
 
 
 @pytest.fixture(scope="session")
-def solo12_config():
-    return hc.load_config("solo12")
+def solo12_paper_config():
+    return hc.load_config("solo12_paper")
 
 
 @pytest.fixture(scope="session", autouse=True)

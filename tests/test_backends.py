@@ -19,7 +19,7 @@ BACKENDS = ("c", "casadi", "numpy")
 
 @pytest.fixture(scope="module")
 def models():
-    """The shipped Solo12 model (20 capsule + 4 learned pairs) on each backend."""
+    """The shipped Solo12 model (the whole robot: capsule and learned pairs) on each backend."""
     return {name: hc.load_model("solo12", backend=name) for name in BACKENDS}
 
 
@@ -117,13 +117,14 @@ def test_out_fills_the_given_result(models, name):
         assert model.evaluate(q[k], out=one) is one
         np.testing.assert_allclose(one.distances, ref.distances[k], rtol=0, atol=1e-12)
         np.testing.assert_allclose(one.jacobians, ref.jacobians[k], rtol=0, atol=1e-12)
+    p = len(model.pair_names)
     with pytest.raises(InputError, match=r"out.distances must be a writeable C-contiguous float64 array of "
-                                         r"shape \(2, 24\), got float64 array of shape \(6, 24\)"):
+                                         rf"shape \(2, {p}\), got float64 array of shape \(6, {p}\)"):
         model.evaluate(q[:2], out=out)
     with pytest.raises(InputError, match="out.jacobians must be a writeable C-contiguous float64 array"):
-        model.evaluate(q, out=hc.CollisionResult(out.distances, np.zeros((6, 24, 12), order="F"), [], []))
+        model.evaluate(q, out=hc.CollisionResult(out.distances, np.zeros((6, p, 12), order="F"), [], []))
     with pytest.raises(InputError, match="out"):
-        model.evaluate(q[0], out=hc.CollisionResult(np.zeros(24, np.float32), np.zeros((24, 12)), [], []))
+        model.evaluate(q[0], out=hc.CollisionResult(np.zeros(p, np.float32), np.zeros((p, 12)), [], []))
 
 
 @pytest.mark.parametrize("name", BACKENDS)
@@ -167,7 +168,7 @@ def test_a_million_configurations_in_bounded_memory(models, name):
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         size = out.distances.nbytes + (out.jacobians.nbytes if jacobians else 0)
-        assert size == n * 24 * 8 * (13 if jacobians else 1)
+        assert size == n * len(models[name].pair_names) * 8 * (13 if jacobians else 1)
         assert peak <= 1.5 * size, (jacobians, peak / size)
         np.testing.assert_array_equal(out.distances[-1], out.distances[0])
         del out

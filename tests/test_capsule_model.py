@@ -12,9 +12,9 @@ from hybrid_collision.capsules.model import CapsuleModel, CapsulePair
 
 
 @pytest.fixture(scope="module")
-def capsule_model(solo12, solo12_config):
-    pairs = [CapsulePair(p.body_a, p.body_b) for p in solo12_config.capsule_pairs]
-    return CapsuleModel(solo12, pairs, body_capsules(solo12, solo12_config))
+def capsule_model(solo12, solo12_paper_config):
+    pairs = [CapsulePair(p.body_a, p.body_b) for p in solo12_paper_config.capsule_pairs]
+    return CapsuleModel(solo12, pairs, body_capsules(solo12, solo12_paper_config))
 
 
 def _random_q(n, seed):

@@ -22,7 +22,7 @@ def test_robots(capsys):
 
 
 def test_fit_capsules_json_keys(capsys):
-    out = run_json(capsys, "fit-capsules", "solo12", "--json")
+    out = run_json(capsys, "fit-capsules", "solo12_paper", "--json")
     assert len(out["capsules"]) == 8
     for row in out["capsules"]:
         assert {"link", "radius", "length", "volume", "coverage_margin"} <= set(row)

@@ -17,7 +17,7 @@ import hybrid_collision as hc
 from hybrid_collision.cli import main
 
 PAIR = "base_link:FL_UPPER_LEG"
-SOLO12_TOML = Path(hc.config.__file__).parent / "robots" / "solo12.toml"
+SOLO12_TOML = Path(hc.config.__file__).parent / "robots" / "solo12_paper.toml"
 
 
 def fails(capsys, argv, message, kind="InputError"):
@@ -34,7 +34,7 @@ def fails(capsys, argv, message, kind="InputError"):
 
 
 def solo12_variant(tmp_path, old, new):
-    """The built-in solo12 config with the first ``old`` replaced by ``new``, as a file."""
+    """The built-in solo12_paper config with the first ``old`` replaced by ``new``, as a file."""
     text = SOLO12_TOML.read_text()
     assert old in text
     path = tmp_path / "variant.toml"

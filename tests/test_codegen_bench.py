@@ -19,9 +19,9 @@ DESIGN_KEYS = {"machine", "python_us", "python_batch_us", "c_us", "c_batch_us", 
                "peer_us", "python_vs_peer"}  # DESIGN §6 and §11
 
 
-def test_mesh_distances_bound_the_conservative_capsules(solo12, solo12_config):
+def test_mesh_distances_bound_the_conservative_capsules(solo12, solo12_paper_config):
     """Fitted capsules contain every vertex, so no capsule distance exceeds the mesh distance."""
-    model = build_capsule_model(solo12_config, solo12)
+    model = build_capsule_model(solo12_paper_config, solo12)
     mesh = MeshDistances(model)
     assert len(mesh.pairs) == 20 and mesh.n_geometry_pairs > 20  # lower leg = LOWER_LEG_0 + FOOT_0
     rng = np.random.default_rng(0)
@@ -43,8 +43,8 @@ def test_pair_bodies_of_learned_pairs_from_names():
     assert pair_bodies(Model()) == [(["torso_2_link"], ["arm_left_2_link", "arm_left_3_link"])]
 
 
-def test_bench_model_reports_the_design_keys(solo12, solo12_config):
-    model = build_capsule_model(solo12_config, solo12)
+def test_bench_model_reports_the_design_keys(solo12, solo12_paper_config):
+    model = build_capsule_model(solo12_paper_config, solo12)
     r = bench_model(model, seconds=0.005, repeats=1, python_number=2, python_batch=8, coal_configs=1,
                     instructions=False)
     assert DESIGN_KEYS <= set(r)
@@ -57,9 +57,9 @@ def test_bench_model_reports_the_design_keys(solo12, solo12_config):
     assert r["python_vs_peer"] == pytest.approx(r["python_us"] / r["peer_us"])
 
 
-def test_the_peer_computes_the_same_capsule_distances(solo12, solo12_config):
+def test_the_peer_computes_the_same_capsule_distances(solo12, solo12_paper_config):
     """The peer (coal capsules through Pinocchio) is the same geometry as our capsule pairs."""
-    model = build_capsule_model(solo12_config, solo12)
+    model = build_capsule_model(solo12_paper_config, solo12)
     peer = CapsulePeer(model)
     q = np.random.default_rng(1).uniform(-np.pi, np.pi, (200, 12))
     ours = model.evaluate(q).distances

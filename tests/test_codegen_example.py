@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import hybrid_collision as hc
 from hybrid_collision.build import build_capsule_model
 from hybrid_collision.codegen.model_codegen import generate_c
 from hybrid_collision.controller import SafetyController
@@ -21,8 +22,8 @@ V = np.array([-0.2, 0.0, 0.1, 0.2, 0.0, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
 
 @pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
-def test_example_controller_builds_and_agrees(solo12, solo12_config, tmp_path):
-    model = build_capsule_model(solo12_config, solo12)
+def test_example_controller_builds_and_agrees(solo12, tmp_path):
+    model = build_capsule_model(hc.load_config("solo12"), solo12)
     code = generate_c(model, tmp_path / "gen", compile=False)
     assert code.prefix == "solo12"
     out = tmp_path / "controller_example"

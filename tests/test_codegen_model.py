@@ -59,8 +59,8 @@ def solo_learned_model(robot, config, hidden=(8,), dims=2):
 
 
 @pytest.fixture(scope="module")
-def solo_model(solo12, solo12_config):
-    return solo_learned_model(solo12, solo12_config)
+def solo_model(solo12, solo12_paper_config):
+    return solo_learned_model(solo12, solo12_paper_config)
 
 
 @pytest.fixture(scope="module")
@@ -453,7 +453,7 @@ def test_solo12_3d_shoulders_48_18(solo12, tmp_path):
 
 
 @pytest.mark.parametrize("method", ["svr", "fourier"])
-def test_svr_and_fourier_pairs_generate_exactly(solo12, solo12_config, method, tmp_path):
+def test_svr_and_fourier_pairs_generate_exactly(solo12, solo12_paper_config, method, tmp_path):
     """Every approximator with to_casadi / gradient_to_casadi is generated (mirrored pairs too)."""
     from hybrid_collision.approximators.fourier import FourierApproximator
     from hybrid_collision.approximators.svr import SVRApproximator
@@ -465,13 +465,13 @@ def test_svr_and_fourier_pairs_generate_exactly(solo12, solo12_config, method, t
         g = np.linspace(-np.pi, np.pi, 12, endpoint=False)
         q0, q1 = np.meshgrid(g, g, indexing="ij")
         approx = FourierApproximator(26).fit_grid(np.cos(q0) + 0.4 * np.sin(2 * q1 - q0) - 0.3)
-    base = build_capsule_model(solo12_config, solo12)
+    base = build_capsule_model(solo12_paper_config, solo12)
     learned = []
-    for pair in solo12_config.joint_space_pairs:
+    for pair in solo12_paper_config.joint_space_pairs:
         leg = pair.name.split(":")[1][:2]
         learned.append(LearnedPair(pair.name, pair.joints, np.array([solo12.joint_index(j) for j in pair.joints]),
-                                   np.array(SOLO_SIGNS[leg], dtype=float), approx, solo12_config.joint_space_pairs[0].name))
-    model = assemble_model(solo12_config, solo12, base.capsules, learned)
+                                   np.array(SOLO_SIGNS[leg], dtype=float), approx, solo12_paper_config.joint_space_pairs[0].name))
+    model = assemble_model(solo12_paper_config, solo12, base.capsules, learned)
     lib = generate_c(model, tmp_path)
     q = _random_configurations(2000, 13)
     ref, out = model.evaluate(q), lib.evaluate(q)

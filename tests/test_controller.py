@@ -9,8 +9,8 @@ from hybrid_collision.controller import SafetyController
 
 
 @pytest.fixture(scope="module")
-def model(solo12, solo12_config):
-    return build_capsule_model(solo12_config, solo12)
+def model(solo12, solo12_paper_config):
+    return build_capsule_model(solo12_paper_config, solo12)
 
 
 def _configurations_with_active_pairs(model, n=400, seed=0):

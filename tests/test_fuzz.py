@@ -87,9 +87,10 @@ def _check_evaluate(backend: str, q) -> None:
             continue
         assert _expected_ok(q)
         batch = np.asarray(q).shape[:-1]
-        assert out.distances.shape == batch + (24,) and np.all(np.isfinite(out.distances))
+        n_pairs = len(model.pair_names)
+        assert out.distances.shape == batch + (n_pairs,) and np.all(np.isfinite(out.distances))
         if jacobians:
-            assert out.jacobians.shape == batch + (24, 12) and np.all(np.isfinite(out.jacobians))
+            assert out.jacobians.shape == batch + (n_pairs, 12) and np.all(np.isfinite(out.jacobians))
         else:
             assert out.jacobians is None
 

@@ -57,10 +57,11 @@ def test_a_changed_model_never_loads_a_stale_library(tmp_path):
     model = hc.load_model("solo12", backend="c", cache_dir=tmp_path)
     before = model.evaluate(Q).distances
     model.learned_pairs[0].approximator.offset += 0.01  # the FL shoulder's calibration shift
+    k = model.pair_names.index(model.learned_pairs[0].name)
     model.set_backend("c")  # rebuild from the model as it is now
     after = model.evaluate(Q).distances
-    np.testing.assert_allclose(after[:, 20], before[:, 20] - 0.01, atol=1e-12)
-    np.testing.assert_array_equal(np.delete(after, 20, axis=1), np.delete(before, 20, axis=1))
+    np.testing.assert_allclose(after[:, k], before[:, k] - 0.01, atol=1e-12)
+    np.testing.assert_array_equal(np.delete(after, k, axis=1), np.delete(before, k, axis=1))
     assert len(_kernel_folders(tmp_path)) == 2
     reference = hc.load_model("solo12", backend="numpy")
     reference.learned_pairs[0].approximator.offset += 0.01

@@ -185,7 +185,8 @@ def test_builtin_model_is_conservative_on_10000_configurations():
     q = _random_q(10_000, seed=11)
     hits = _mesh_collisions(model.robot, model, q)
     d = model.evaluate(q, jacobians=False).distances
-    assert hits[:, :20].sum() > 100 and hits[:, 20:].sum() > 1000
+    capsule_rows = np.array(model.units) == "m"
+    assert hits[:, capsule_rows].sum() > 100 and hits[:, ~capsule_rows].sum() > 1000
     missed = hits & (d > 0)
     assert not missed.any(), [(model.pair_names[k], q[i]) for i, k in np.argwhere(missed)[:5]]
     assert np.all((d <= 0).any(axis=1)[hits.any(axis=1)])

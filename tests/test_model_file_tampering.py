@@ -37,8 +37,9 @@ def _learned(index, key, value):
 
 
 CASES = {
-    "signs of the wrong length": (_learned(1, "signs", [-1.0, 1.0, 1.0]), None, "signs"),
-    "a sign that is not ±1": (_learned(1, "signs", [-0.5, 1.0]), None, "must be ±1"),
+    # learned pair 0: the FL shoulder (HAA, HFE); 2: FR's, its mirror
+    "signs of the wrong length": (_learned(2, "signs", [-1.0, 1.0, 1.0]), None, "signs"),
+    "a sign that is not ±1": (_learned(2, "signs", [-0.5, 1.0]), None, "must be ±1"),
     "a joint listed twice": (_learned(0, "joints", ["FL_HAA", "FL_HAA"]), None, "distinct"),
     "a joint too many for the network": (_learned(0, "joints", ["FL_HAA", "FL_HFE", "FL_KFE"]), None, "signs"),
     "a pair listed twice, reversed": (

@@ -127,7 +127,7 @@ def test_row_names_and_gains(panda_model):
     assert names[:2] == ["panda_link7#0:panda_link0", "panda_link7#1:panda_link0"]
     assert names[2:6] == ["panda_link7#0:panda_link1#0", "panda_link7#0:panda_link1#1",
                           "panda_link7#1:panda_link1#0", "panda_link7#1:panda_link1#1"]
-    solo = hc.build_capsule_model(hc.load_config("solo12"))
+    solo = hc.build_capsule_model(hc.load_config("solo12_paper"))
     assert solo.pair_names[0] == "FL_UPPER_LEG:FR_UPPER_LEG"  # one capsule each: name unchanged
     from hybrid_collision.codegen.naming import c_string
 
@@ -207,7 +207,8 @@ def test_model_file_holds_several_capsules_and_old_files_load(panda_model, tmp_p
     single = build_capsule_model(panda_config(1, 1), panda_model.robot)
     meta1 = json.loads(str(np.load(single.save(tmp_path / "single.npz"))["meta"]))
     assert meta1["format_version"] == 1 and meta1["capsule_pairs"][0] == ["panda_link7", "panda_link0"]
-    assert hc.load_model("solo12", backend="numpy").pair_names[0] == "FL_UPPER_LEG:FR_UPPER_LEG"
+    shipped = hc.load_model("solo12", backend="numpy")  # a format-1 file: one capsule per body, names A:B
+    assert shipped.pair_names[0] == "FL_SHOULDER:FR_UPPER_LEG" and not any("#" in n for n in shipped.pair_names)
     # a row missing from a body pair would leave part of a body unchecked
     rows = [r for r in panda_model.capsule_pairs if r.name != "panda_link7#1:panda_link0"]
     with pytest.raises(HybridCollisionError, match=r"lacks the rows \['panda_link7#1:panda_link0'\]"):

@@ -97,18 +97,18 @@ def test_urdf_with_srdf_loads_like_example_robot_data(solo12):
     np.testing.assert_allclose(robot.body_vertices("FL_LOWER_LEG"), solo12.body_vertices("FL_LOWER_LEG"))
 
 
-def test_builtin_configs(solo12, solo12_config):
+def test_builtin_configs(solo12, solo12_paper_config):
     assert {"solo12", "talos"} <= set(hc.config.builtin_configs())
-    assert len(solo12_config.capsule_pairs) == 20
-    assert len(solo12_config.joint_space_pairs) == 4
-    assert "FL_UPPER_LEG:FR_LOWER_LEG" in solo12_config.pair_names
-    assert "base_link:FL_UPPER_LEG" in solo12_config.pair_names
-    validate_against_robot(solo12_config, solo12)
-    pair = solo12_config.joint_space_pair("base_link:FL_UPPER_LEG")
+    assert len(solo12_paper_config.capsule_pairs) == 20
+    assert len(solo12_paper_config.joint_space_pairs) == 4
+    assert "FL_UPPER_LEG:FR_LOWER_LEG" in solo12_paper_config.pair_names
+    assert "base_link:FL_UPPER_LEG" in solo12_paper_config.pair_names
+    validate_against_robot(solo12_paper_config, solo12)
+    pair = solo12_paper_config.joint_space_pair("base_link:FL_UPPER_LEG")
     assert pair.joints == ("FL_HAA", "FL_HFE") and pair.box is None  # from the limits: ±10 rad → [−π, π), periodic
     built = hc.learning.pair_from_config(solo12, pair)
     assert built.box[0].tolist() == [-math.pi, math.pi] and built.periodic.all() and built.notes == []
-    assert solo12_config.capsule_pairs[0].gains == hc.config.Gains(0.05, 60.0, 0.0)
+    assert solo12_paper_config.capsule_pairs[0].gains == hc.config.Gains(0.05, 60.0, 0.0)
     assert pair.gains == hc.config.Gains(0.2, 20.0, 0.0)
 
 

@@ -25,7 +25,8 @@ import hybrid_collision as hc
 from hybrid_collision.capsules.capsule import Capsule
 from hybrid_collision.model import HybridCollisionModel
 
-N_CAPSULE_PAIRS = 20
+#: the shipped model lists its capsule rows (metres) first, then its learned rows (radians)
+N_CAPSULE_PAIRS = hc.load_model("solo12", backend="numpy").units.count("m")
 SHIFT = 0.002  # rad: raise of every learned prediction the near-surface check must detect
 SHRINK = 0.0005  # m: capsule radius reduction the near-contact check must detect
 
@@ -183,16 +184,22 @@ def probe_learned_pair(model, pair, seed):
 
 @pytest.fixture(scope="module")
 def learned_probes(shipped):
-    """Per learned pair: (every configuration coal was asked about, coal's answer)."""
-    return {pair.name: probe_learned_pair(shipped, pair, seed=k).record()
-            for k, pair in enumerate(shipped.learned_pairs)}
+    """Per 2-D learned pair (the shoulders): (every configuration coal was asked about, coal's answer).
+    The 3-D base vs lower-leg pairs are checked at the robot level (test_model's 10 000 configurations,
+    benchmarks/robot_coverage.py)."""
+    two_d = [pair for pair in shipped.learned_pairs if len(pair.joints) == 2]
+    assert len(two_d) == 4
+    return {pair.name: probe_learned_pair(shipped, pair, seed=k).record() for k, pair in enumerate(two_d)}
 
 
 def learned_false_negatives(model, probes):
     """Per learned pair: the configurations coal says collide and the model predicts free (d > 0),
     and the largest model distance over the colliding ones."""
     out = {}
-    for k, pair in enumerate(model.learned_pairs, start=N_CAPSULE_PAIRS):
+    for pair in model.learned_pairs:
+        if pair.name not in probes:
+            continue
+        k = model.pair_names.index(pair.name)
         q, hit = probes[pair.name]
         d = model.evaluate(q[hit], jacobians=False).distances[:, k]
         out[pair.name] = (q[hit][d > 0], d.max())

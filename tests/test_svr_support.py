@@ -9,10 +9,10 @@ from hybrid_collision.errors import InputError
 
 
 @pytest.fixture(scope="module")
-def shoulder(solo12, solo12_config):
+def shoulder(solo12, solo12_paper_config):
     from hybrid_collision.learning import sample_pair
 
-    pair = solo12_config.joint_space_pair("base_link:FL_UPPER_LEG")
+    pair = solo12_paper_config.joint_space_pair("base_link:FL_UPPER_LEG")
     return sample_pair(solo12, pair, seed=3, n_random=1500, n_surface=300, grid=False)
 
 

@@ -91,10 +91,10 @@ def test_figures_and_approximators_written(table):
 
 
 @pytest.fixture(scope="module")
-def small_dataset(tmp_path_factory, solo12, solo12_config):
+def small_dataset(tmp_path_factory, solo12, solo12_paper_config):
     from hybrid_collision.learning import sample_pair
 
-    pair = solo12_config.joint_space_pair("base_link:FL_UPPER_LEG")
+    pair = solo12_paper_config.joint_space_pair("base_link:FL_UPPER_LEG")
     ds = sample_pair(solo12, pair, seed=1, n_random=2000, n_surface=400, grid_resolution=30)
     path = tmp_path_factory.mktemp("train") / "ds.npz"
     ds.save(path)

@@ -22,10 +22,10 @@ CHEAP_SEARCH = {"search_seeds": 2, "max_search_seeds": 2, "max_search_radius": 3
 
 
 @pytest.fixture(scope="module")
-def shoulder(solo12, solo12_config):
+def shoulder(solo12, solo12_paper_config):
     from hybrid_collision.learning import sample_pair
 
-    pair = solo12_config.joint_space_pair("base_link:FL_UPPER_LEG")
+    pair = solo12_paper_config.joint_space_pair("base_link:FL_UPPER_LEG")
     return pair, sample_pair(solo12, pair, seed=2, n_random=1500, n_surface=300, grid_resolution=24)
 
 

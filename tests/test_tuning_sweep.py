@@ -49,10 +49,10 @@ def test_bad_value_is_an_input_error():
 
 
 @pytest.fixture
-def small_dataset(solo12, solo12_config, tmp_path):
+def small_dataset(solo12, solo12_paper_config, tmp_path):
     from hybrid_collision.learning import sample_pair
 
-    pair = solo12_config.joint_space_pair("base_link:FL_UPPER_LEG")
+    pair = solo12_paper_config.joint_space_pair("base_link:FL_UPPER_LEG")
     path = tmp_path / "ds.npz"
     ds = sample_pair(solo12, pair, seed=2, n_random=1500, n_surface=300, grid_resolution=25)
     ds.save(path)

@@ -627,8 +627,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_init)
 
     p = sub.add_parser("demo", help="the main job: build, codegen, simulate, benchmark, report")
-    p.add_argument("robot", nargs="?", default="solo12", metavar="ROBOT",
-                   help="built-in config name or TOML path (default solo12)")
+    p.add_argument("robot", nargs="?", default="solo12_paper", metavar="ROBOT",
+                   help="built-in config name or TOML path (default solo12_paper: the paper's 24 pairs)")
     p.add_argument("-o", "--output", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
     p.add_argument("--quick", action="store_true", help="smaller datasets and grids (a few minutes)")
     p.add_argument("--force", action="store_true", help="rebuild every cached step")

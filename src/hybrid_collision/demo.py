@@ -117,7 +117,7 @@ def table1_rows_from_model(model) -> list[dict]:
     return rows
 
 
-def run_demo(robot: str | Path = "solo12", out_dir: str | Path = "out/demo", *, quick: bool = False,
+def run_demo(robot: str | Path = "solo12_paper", out_dir: str | Path = "out/demo", *, quick: bool = False,
              force: bool = False, seed: int = 0, jobs: int = 2, progress: bool | None = None) -> dict:
     """Run the whole job; returns the summary written to ``out_dir/summary.json``."""
     from hybrid_collision.capsules.bodies import capsule_report

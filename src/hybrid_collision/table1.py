@@ -85,7 +85,7 @@ class RowSpec:
 PAIRS: dict[str, PairSpec] = {
     p.key: p
     for p in (
-        PairSpec("solo12_2d", "solo12", "base_link:FL_UPPER_LEG", "Solo12 FL shoulder 2-D (HAA, HFE)"),
+        PairSpec("solo12_2d", "solo12_paper", "base_link:FL_UPPER_LEG", "Solo12 FL shoulder 2-D (HAA, HFE)"),
         PairSpec("solo12_3d", "solo12_3d", "base_link:FL_UPPER_LEG+FL_LOWER_LEG",
                  "Solo12 FL shoulder 3-D (HAA, HFE, KFE)"),
         PairSpec("talos", "talos", "torso_2_link:arm_left_2_link+arm_left_3_link",
