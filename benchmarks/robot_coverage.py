@@ -90,10 +90,12 @@ class BodyPairChecker:
         return out
 
 
-def row_coverage(robot, config) -> list[set[frozenset]]:
-    """For each model row (capsule pairs, then joint-space pairs, as in the model), the body pairs
-    it covers, each as the two joint ids of its bodies."""
-    rows = [{frozenset((robot.body_joint(p.body_a), robot.body_joint(p.body_b)))} for p in config.capsule_pairs]
+def row_coverage(robot, config, model=None) -> list[set[frozenset]]:
+    """For each model row (capsule rows, then joint-space pairs, as in the model), the body pairs
+    it covers, each as the two joint ids of its bodies. A capsule pair of bodies with k_A and k_B
+    capsules is k_A·k_B rows of the model (``model.capsule_pairs``), each covering that body pair."""
+    capsule_rows = model.capsule_pairs if model is not None else config.capsule_pairs
+    rows = [{frozenset((robot.body_joint(p.body_a), robot.body_joint(p.body_b)))} for p in capsule_rows]
     rows += [{frozenset((robot.body_joint(a), robot.body_joint(b))) for a in p.bodies_a for b in p.bodies_b}
              for p in config.joint_space_pairs]
     return rows
@@ -127,11 +129,13 @@ def coverage_check(checker: BodyPairChecker, config, model, q: np.ndarray) -> Co
     design: Talos's leg_1 and leg_3 links) is listed in ``touching`` and left out of the other
     counts; ``missed_with_touching`` counts the missed configurations with it."""
     robot = checker.robot
-    if list(model.pair_names) != list(config.pair_names):
+    config_rows = [f"{p.body_a}:{p.body_b}" for p in config.capsule_pairs] + [p.name for p in config.joint_space_pairs]
+    model_rows = [f"{p.body_a}:{p.body_b}" for p in model.capsule_pairs] + [p.name for p in model.learned_pairs]
+    if list(dict.fromkeys(model_rows)) != config_rows:
         raise ValueError(f"model rows {model.pair_names} are not the config's pairs {config.pair_names}")
     mesh = checker(q)  # (N, B)
     read = np.atleast_2d(model.evaluate(q, jacobians=False).distances) <= 0.0  # (N, R)
-    rows = row_coverage(robot, config)
+    rows = row_coverage(robot, config, model)
     index = {key: b for b, key in enumerate(checker.joints)}
     cover = np.zeros((len(checker.names), len(rows)), dtype=bool)  # body pair × row
     for r, keys in enumerate(rows):
@@ -206,6 +210,8 @@ def run_robot(name: str, out_dir: Path, samples: int, seed: int) -> dict:
         "build_seconds": build_seconds,
         "check_seconds": check_seconds,
         "capsule_pairs": len(config.capsule_pairs),
+        "capsule_rows": len(model.capsule_pairs),
+        "bodies_with_several_capsules": init.capsule_counts,
         "joint_space_pairs": len(config.joint_space_pairs),
         "trained_networks": sum(p.mirror_of is None for p in config.joint_space_pairs),
         "body_pairs_checked": len(checker.names),

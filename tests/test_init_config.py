@@ -319,3 +319,105 @@ def test_joints_are_matched_by_the_tree_not_by_names():
     # a path of another shape (one joint on each side of the base) matches nothing
     assert _correspondences(model, _path_sides(model, base, fl),
                             _path_sides(model, jid("FL_HAA"), jid("FR_HAA"))) == []
+
+
+# ----------------------------------------------------------------------------------------------
+# several capsules per body; rare contacts
+
+
+def _modelled(result) -> set:
+    return ({_key(p["a"], p["b"]) for p in result.capsule_pairs}
+            | {_key(p["bodies_a"][0], p["bodies_b"][0]) for p in result.joint_space_pairs})
+
+
+def _uniform(robot, n: int, seed: int) -> np.ndarray:
+    lo, hi = np.asarray(robot.lower_limits, dtype=float), np.asarray(robot.upper_limits, dtype=float)
+    assert np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+    return lo + (hi - lo) * np.random.default_rng(seed).random((n, robot.nq))
+
+
+@pytest.fixture(scope="module")
+def panda(tmp_path_factory):
+    path = tmp_path_factory.mktemp("init_panda") / "panda.toml"
+    return init_config("panda", path, samples=SAMPLES, seed=0, progress=False), load_robot("panda")
+
+
+def test_bodies_with_several_capsules_are_written_built_and_cover_their_collisions(panda):
+    """Panda's link6 and link7 (with the hand) waste room in one capsule: init writes their
+    ``count`` (link6: 2), build fits that many and gives a pair k_A·k_B rows; wherever coal finds
+    the meshes of such a pair colliding, one of its rows reads ≤ 0."""
+    import dataclasses
+
+    from hybrid_collision.build import build_model
+
+    result, robot = panda
+    counts = {body: item["count"] for body, item in result.capsule_counts.items()}
+    assert counts.get("panda_link6") == 2 and counts.get("panda_link7", 1) >= 2, counts
+    for body, k in counts.items():
+        assert f'[capsules."{body}"]\ncount = {k}' in result.text
+    config = load_config(result.path)
+    assert {body: spec.count for body, spec in config.capsules.items()} == counts
+    # the capsule rows only (the learned pair is not what this test is about, and slow to train)
+    model = build_model(dataclasses.replace(config, joint_space_pairs=()), progress=False)
+    several = [(p.body_a, p.body_b) for p in config.capsule_pairs if {p.body_a, p.body_b} & set(counts)]
+    rows = {pair: [r for r, row in enumerate(model.capsule_pairs) if (row.body_a, row.body_b) == pair]
+            for pair in several}
+    for (a, b), idx in rows.items():
+        assert len(idx) == counts.get(a, 1) * counts.get(b, 1), (a, b)
+        if counts.get(a, 1) == 2:
+            assert {model.pair_names[r].split(":")[0] for r in idx} == {f"{a}#0", f"{a}#1"}
+    q = _uniform(robot, 1500, seed=3)
+    labels = _Checker(robot, several)(q)
+    assert labels.any(axis=0).sum() >= 3, "few collisions of these pairs: the test would check little"
+    distances = np.atleast_2d(model.evaluate(q, jacobians=False).distances)
+    for k, pair in enumerate(several):
+        read = distances[:, rows[pair]].min(axis=1) <= 0
+        assert not (labels[:, k] & ~read).any(), pair
+
+
+def test_the_local_search_finds_contacts_rarer_than_the_samples():
+    """With few samples (300), pairs that collide in independent configurations but in none of init's
+    samples (evidence: coal on both sets) are still found, each with a configuration where coal
+    confirms the collision; without the local search they are left out."""
+    robot = load_robot("panda")
+    result = init_config("panda", None, samples=300, seed=0, progress=False)
+    plain = init_config("panda", None, samples=300, seed=0, progress=False, local_search=False)
+    pairs = [tuple(name.split(":")) for name in result.mesh_collision]
+    checker = _Checker(robot, pairs)
+    own = checker(result.q).any(axis=0)
+    elsewhere = checker(_uniform(robot, 3000, seed=7)).any(axis=0)
+    rare = [pairs[k] for k in np.flatnonzero(elsewhere & ~own)]
+    assert len(rare) >= 3, rare
+    assert not {_key(*p) for p in rare} & _modelled(plain)
+    missing = {_key(*p) for p in rare} - _modelled(result)
+    assert not missing, sorted(missing)
+    for entry in result.capsule_pairs + result.joint_space_pairs:
+        if "collision_q" in entry:
+            a, b = (entry["a"], entry["b"]) if "a" in entry else (entry["bodies_a"][0], entry["bodies_b"][0])
+            assert _Checker(robot, [(a, b)])(np.array(entry["collision_q"]))[0, 0], (a, b)
+
+
+@pytest.mark.slow
+def test_g1_rare_contact_of_a_hip_and_the_other_elbow_is_modelled():
+    """G1's right hip pitch link meets the left elbow in 1 of 3000 random configurations (seed 1,
+    coal); in none of init's 3000 samples (seed 0): the local search must still find it."""
+    pair = ("right_hip_pitch_link", "left_elbow_link")
+    robot = load_robot("g1")
+    result = init_config("g1", None, seed=0, progress=False)
+    checker = _Checker(robot, [pair])
+    from hybrid_collision.init_config import _sampling_ranges
+
+    ranges = _sampling_ranges(robot)
+    q = ranges[:, 0] + (ranges[:, 1] - ranges[:, 0]) * np.random.default_rng(1).random((3000, robot.nq))
+    assert checker(q).any() and not checker(result.q).any()
+    assert _key(*pair) in _modelled(result)
+
+
+@pytest.mark.parametrize("kwargs, culprit", [
+    ({"max_capsules": 0}, "max_capsules"), ({"max_capsules": 2.5}, "max_capsules"),
+    ({"min_saving": 0}, "min_saving"), ({"min_saving": True}, "min_saving")])
+def test_bad_capsule_options_are_refused_by_name(kwargs, culprit):
+    from hybrid_collision.errors import InputError
+
+    with pytest.raises(InputError, match=culprit):
+        init_config("panda", None, samples=10, progress=False, **kwargs)

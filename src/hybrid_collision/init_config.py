@@ -6,7 +6,14 @@ between them) and not marked ``Adjacent`` by the SRDF (only "Adjacent" entries a
 and "Default" come from the SRDF author's own sampling, which the meshes can disprove). Each
 candidate is checked on ``samples`` random configurations within the joint limits (seeded): first
 with the fitted capsules (they contain every mesh vertex, so capsules apart ⇒ meshes apart), then,
-only where the capsules touch, with coal's exact mesh collision.
+only where the capsules touch, with coal's exact mesh collision. A body whose single capsule
+wastes room gets up to ``max_capsules`` (``fit_body_capsules``: one more where it saves at least
+``min_saving`` of the union's volume; ``[capsules.<link>] count = k`` in the config); a pair's
+capsule distance is then the minimum over its capsule pairs (the union's).
+
+Contacts rarer than the sampling: for a pair that never collided but whose capsules came within
+``SEARCH_GAP``, a descent on coal's exact mesh distance over the joints between the bodies, from
+the samples where the capsules came closest, looks for a colliding configuration.
 
 A pair whose meshes collide somewhere becomes
 
@@ -27,6 +34,7 @@ never by their names; the tolerances are the ``MIRROR_*`` constants.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import sys
@@ -42,13 +50,23 @@ from hybrid_collision.files import atomic_write_text
 from hybrid_collision.robot import joints_on_path, srdf_adjacent_links
 from hybrid_collision.validation import positive_int
 
-__all__ = ["InitResult", "init_config", "DEFAULT_SAMPLES", "DEFAULT_LOST_RANGE_THRESHOLD"]
+__all__ = ["InitResult", "init_config", "DEFAULT_SAMPLES", "DEFAULT_LOST_RANGE_THRESHOLD", "INIT_MAX_CAPSULES",
+           "INIT_MIN_SAVING"]
 
 #: Random configurations checked by default (a few seconds on Solo12).
 DEFAULT_SAMPLES = 3000
 #: A 2–3-joint pair becomes a joint-space pair when its capsules collide in at least this share of
 #: the sampled configurations where its meshes are free.
 DEFAULT_LOST_RANGE_THRESHOLD = 0.10
+#: Capsules per body ``init`` may fit (``fit_body_capsules``): a pair of bodies with k_A and k_B
+#: capsules is k_A·k_B rows of the model.
+INIT_MAX_CAPSULES = 3
+#: Share of the union's volume one more capsule must save (``fit_body_capsules``' ``min_saving``).
+#: Lower than the library's default (0.23, the gap in the savings' distribution): what counts here
+#: is the share of free configurations that capsule rows call colliding, and with 0.05 it drops on
+#: each of panda, go1, g1 and talos (by 1.2–5.4 points of the free configurations, on two seeds) at
+#: the price of 2–5 times as many capsule rows; 0.10 gains half of that or less.
+INIT_MIN_SAVING = 0.05
 
 #: Modest joint-space sampling sizes (a build of Solo12's pairs in minutes on 2 cores) and the
 #: sizes of the built-in configs to raise them to for a production model.
@@ -88,6 +106,8 @@ class InitResult:
     seconds: float = 0.0
     exact_checks: int = 0
     mirror_seconds: float = 0.0  # spent looking for mirrored joint-space pairs
+    #: bodies of the capsule pairs with several capsules → {count, volume_saved_pct}
+    capsule_counts: dict = field(default_factory=dict)
     q: np.ndarray | None = field(default=None, repr=False)  # (samples, n) the sampled configurations
     mesh_collision: dict = field(default_factory=dict, repr=False)  # candidate pair → (samples,) bool
 
@@ -103,6 +123,7 @@ class InitResult:
             "seconds": self.seconds,
             "exact_checks": self.exact_checks,
             "mirror_seconds": self.mirror_seconds,
+            "capsule_counts": self.capsule_counts,
         }
 
 
@@ -182,7 +203,11 @@ def _progress_bar(total: int, progress: bool | None):
 
 
 class _Sampler:
-    """Capsule bound and exact mesh collision of the candidate pairs at many configurations."""
+    """Capsule bound and exact mesh collision of the candidate pairs at many configurations.
+
+    ``capsules``: body name → its capsules (a list; their union contains every mesh vertex of the
+    body). A pair's capsule distance is the minimum over its capsule pairs: the distance between
+    the two unions, still ≤ the mesh distance."""
 
     def __init__(self, robot, bodies: list[_Body], capsules: dict, pairs: list[tuple[int, int]]):
         import coal
@@ -194,22 +219,37 @@ class _Sampler:
         self.geom = robot.collision_model
         self.geom_data = pin.GeometryData(self.geom)
         self.objects = self.geom.geometryObjects
-        self.frame_ids = [robot.body_frame_id(b.name) for b in bodies]
-        self.caps_a = np.array([capsules[b.name].a for b in bodies])
-        self.caps_b = np.array([capsules[b.name].b for b in bodies])
-        self.radii = np.array([capsules[b.name].radius for b in bodies])
-        self.ia = np.array([p[0] for p in pairs], dtype=int)
-        self.ib = np.array([p[1] for p in pairs], dtype=int)
+        # one row per capsule of every body that has capsules; `first[i]` its capsules' rows
+        carrier = sorted({k for pair in pairs for k in pair})
+        self.frame_ids = [robot.body_frame_id(bodies[k].name) for k in carrier]
+        owner, caps, first = [], [], {}
+        for slot, k in enumerate(carrier):
+            first[k] = list(range(len(caps), len(caps) + len(capsules[bodies[k].name])))
+            caps += list(capsules[bodies[k].name])
+            owner += [slot] * len(capsules[bodies[k].name])
+        self.owner = np.array(owner, dtype=int)
+        self.caps_a = np.array([c.a for c in caps]).reshape(-1, 3)
+        self.caps_b = np.array([c.b for c in caps]).reshape(-1, 3)
+        self.radii = np.array([c.radius for c in caps])
+        # the capsule pairs of every body pair, grouped by body pair (reduceat takes each group's min)
+        rows = [(ca, cb) for i, j in pairs for ca in first[i] for cb in first[j]]
+        self.ca = np.array([r[0] for r in rows], dtype=int)
+        self.cb = np.array([r[1] for r in rows], dtype=int)
+        self.group_start = np.cumsum([0] + [len(first[i]) * len(first[j]) for i, j in pairs])[:-1]
+        self.pairs = list(pairs)
         self.geometry_pairs = [[(ga, gb) for ga in bodies[i].geometry_ids for gb in bodies[j].geometry_ids]
                                for i, j in pairs]
         self.request = coal.CollisionRequest()
         self.exact_checks = 0
+        self.distance_checks = 0
 
     def capsule_distances(self, q: np.ndarray) -> np.ndarray:
-        """(N, P) signed distances between the pairs' fitted capsules (≤ the mesh distances)."""
+        """(N, P) signed distances between the pairs' capsule unions (≤ the mesh distances)."""
         from hybrid_collision.capsules.segment import capsule_distance
 
         n, nb = q.shape[0], len(self.frame_ids)
+        if not len(self.pairs):
+            return np.zeros((n, 0))
         rot = np.empty((n, nb, 3, 3))
         trans = np.empty((n, nb, 3))
         for s in range(n):
@@ -218,10 +258,12 @@ class _Sampler:
                 m = pin.updateFramePlacement(self.model, self.data, f)
                 rot[s, k] = m.rotation
                 trans[s, k] = m.translation
+        rot, trans = rot[:, self.owner], trans[:, self.owner]
         wa = np.einsum("nbij,bj->nbi", rot, self.caps_a) + trans
         wb = np.einsum("nbij,bj->nbi", rot, self.caps_b) + trans
-        ia, ib = self.ia, self.ib
-        return capsule_distance(wa[:, ia], wb[:, ia], self.radii[ia], wa[:, ib], wb[:, ib], self.radii[ib]).distance
+        ca, cb = self.ca, self.cb
+        d = capsule_distance(wa[:, ca], wb[:, ca], self.radii[ca], wa[:, cb], wb[:, cb], self.radii[cb]).distance
+        return np.minimum.reduceat(d, self.group_start, axis=1)
 
     def mesh_collisions(self, q: np.ndarray, flags: np.ndarray, bar=None) -> np.ndarray:
         """(N, P) bool: coal's exact mesh collision, checked only where ``flags`` (N, P) is set."""
@@ -248,32 +290,109 @@ class _Sampler:
                 bar.update(1)
         return out
 
+    def mesh_distance(self, q: np.ndarray, k: int, dofs: list[int]) -> tuple[float, np.ndarray]:
+        """Coal's exact distance between pair ``k``'s meshes at one configuration (the closest of
+        its geometry pairs) and its gradient in the coordinates ``dofs`` (from the witness points:
+        ∂d/∂q = n · (J_b(p_b) − J_a(p_a)), n the unit normal from a to b). For meshes that overlap,
+        coal's distance is ≤ 0 and the gradient is not meaningful."""
+        coal = self.coal
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateGeometryPlacements(model, data, self.geom, self.geom_data, q)
+        best = (math.inf, None, None, None, None)
+        for ga, gb in self.geometry_pairs[k]:
+            ma, mb = self.geom_data.oMg[ga], self.geom_data.oMg[gb]
+            result = coal.DistanceResult()
+            self.distance_checks += 1
+            d = coal.distance(self.objects[ga].geometry, coal.Transform3s(ma.rotation, ma.translation),
+                              self.objects[gb].geometry, coal.Transform3s(mb.rotation, mb.translation),
+                              coal.DistanceRequest(), result)
+            if d < best[0]:
+                best = (d, ga, gb, np.array(result.getNearestPoint1()), np.array(result.getNearestPoint2()))
+        d, ga, gb, pa, pb = best
+        if not d > 0:
+            return float(d), np.zeros(len(dofs))
+        normal = (pb - pa) / max(np.linalg.norm(pb - pa), 1e-12)
 
-#: The local search starts from samples where a pair's capsules are closer than this (m).
-SEARCH_GAP = 0.03
+        def point_jacobian(joint: int, p: np.ndarray) -> np.ndarray:
+            jac = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.WORLD)[:, dofs]
+            return jac[:3] - np.cross(p, jac[3:].T).T  # v_p = v_O + ω × p (WORLD: v_O at the origin)
+
+        grad = normal @ (point_jacobian(int(self.objects[gb].parentJoint), pb)
+                         - point_jacobian(int(self.objects[ga].parentJoint), pa))
+        return float(d), grad
+
+
+def _capsule_distances(sampler: _Sampler, q: np.ndarray, chunk: int = 2048) -> np.ndarray:
+    """(N, P) capsule-union distances of the sampler's pairs at ``q``, ``chunk`` samples at a time."""
+    return np.concatenate([sampler.capsule_distances(q[i:i + chunk]) for i in range(0, len(q), chunk)])
+
+
+#: The local search starts from samples where a pair's capsules are closer than this (m). Wide: a
+#: contact rarer than the sampling may lie far from every sample (a Talos foot and arm: capsules
+#: ≥ 8 cm apart in 3000 samples, in contact in 1 of 3000 others); the descent covers the distance.
+SEARCH_GAP = 0.15
 
 #: Capsules closer than this (m) count as touching (round-off; they contain the meshes).
 _TOUCH = 1e-9
 
 
-def _local_search(sampler: _Sampler, q: np.ndarray, caps_d: np.ndarray, k: int, path_idx: list[int],
-                  ranges: np.ndarray, rng, seeds: int = 8, tries: int = 32) -> np.ndarray | None:
-    """A configuration where pair ``k`` collides, searched near the samples where its capsules came
-    closest: random perturbations of the joints between its bodies (exact mesh collision, ~10 µs a
-    check). None if none is found."""
-    order = np.argsort(caps_d[:, k])[:seeds]
-    order = order[caps_d[order, k] <= SEARCH_GAP]
-    span = ranges[path_idx, 1] - ranges[path_idx, 0]
-    flags = np.zeros((tries, len(sampler.geometry_pairs)), dtype=bool)
-    flags[:, k] = True
-    for s in order:
-        for scale in (0.02, 0.05, 0.1):
-            trial = np.repeat(q[s][None, :], tries, axis=0)
-            step = rng.normal(size=(tries, len(path_idx))) * scale * span
-            trial[:, path_idx] = np.clip(trial[:, path_idx] + step, ranges[path_idx, 0], ranges[path_idx, 1])
-            hit = sampler.mesh_collisions(trial, flags)[:, k]
-            if hit.any():
-                return trial[int(np.argmax(hit))]
+#: The local search descends from this many samples, those where the pair's capsules came closest, ...
+SEARCH_STARTS = 8
+#: ... at most this many steps each, ...
+SEARCH_STEPS = 25
+#: ... each a Gauss-Newton step on the exact mesh distance aimed this far (m) past contact, no
+#: coordinate moving more than this share of its range in one step.
+SEARCH_OVERSHOOT = 2e-3
+SEARCH_MAX_STEP = 0.1
+
+
+def _descend(sampler: _Sampler, start: np.ndarray, k: int, dofs: list[int], ranges: np.ndarray,
+             steps: int = SEARCH_STEPS) -> np.ndarray | None:
+    """A configuration where pair ``k``'s meshes collide, reached from ``start`` by moving only the
+    coordinates ``dofs`` (the joints between its bodies) down coal's exact mesh distance: projected
+    Gauss-Newton steps within the sampling ranges, halved until the distance drops. None if the
+    descent stalls (a local minimum above contact, or the joint limits) before contact."""
+    lo, hi = ranges[dofs, 0], ranges[dofs, 1]
+    span = np.maximum(hi - lo, 1e-9)
+    flags = np.zeros((1, len(sampler.geometry_pairs)), dtype=bool)
+    flags[0, k] = True
+    x = start.copy()
+    d, grad = sampler.mesh_distance(x, k, dofs)
+    for _ in range(steps):
+        if sampler.mesh_collisions(x[None, :], flags)[0, k]:
+            return x
+        # a coordinate at a limit that the step would push past it stays there
+        stuck = ((x[dofs] <= lo) & (grad > 0)) | ((x[dofs] >= hi) & (grad < 0))
+        g = np.where(stuck, 0.0, grad)
+        norm2 = float(g @ g)
+        if not d > 0 or norm2 < 1e-18:
+            return None
+        step = -(d + SEARCH_OVERSHOOT) * g / norm2
+        scale = min(1.0, SEARCH_MAX_STEP / float(np.max(np.abs(step) / span)))
+        for _ in range(5):
+            trial = x.copy()
+            trial[dofs] = np.clip(x[dofs] + scale * step, lo, hi)
+            d_trial, grad_trial = sampler.mesh_distance(trial, k, dofs)
+            if d_trial < d:
+                x, d, grad = trial, d_trial, grad_trial
+                break
+            scale *= 0.5
+        else:
+            return None
+    return x if sampler.mesh_collisions(x[None, :], flags)[0, k] else None
+
+
+def _local_search(sampler: _Sampler, q: np.ndarray, caps_d: np.ndarray, k: int, dofs: list[int],
+                  ranges: np.ndarray, starts: int = SEARCH_STARTS) -> np.ndarray | None:
+    """A configuration where pair ``k`` collides, found by descending the exact mesh distance
+    (:func:`_descend`) from the samples where its capsules came closest (within ``SEARCH_GAP``).
+    None if no descent reaches contact."""
+    order = np.argsort(caps_d[:, k], kind="stable")[:starts]
+    for s in order[caps_d[order, k] <= SEARCH_GAP]:
+        hit = _descend(sampler, q[s], k, dofs, ranges)
+        if hit is not None:
+            return hit
     return None
 
 
@@ -503,7 +622,7 @@ def _robot_table(source: dict, out_dir: Path) -> list[str]:
 
 def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[dict],
             joint_pairs: list[dict], skipped: list[dict], samples: int, seed: int, threshold: float,
-            srdf: str | None, out_name: str) -> str:
+            srdf: str | None, out_name: str, capsule_counts: dict[str, dict]) -> str:
     from hybrid_collision import __version__
 
     lines = [
@@ -515,8 +634,10 @@ def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[d
             f"marked Adjacent by the SRDF ({srdf or 'none'}). Pairs with 2-3 joints between their bodies whose "
             f"capsules collide in ≥ {100 * threshold:.0f} % of the sampled configurations where the meshes are "
             "free are joint-space pairs (learned distance); the other colliding pairs are capsule pairs. "
-            "Pairs that never collided are listed as comments at the end. Review it: a pair that collides "
-            "only in rare configurations may have been missed (raise --samples)."),
+            "Pairs whose capsules came within "
+            f"{100 * SEARCH_GAP:.0f} cm but never collided were searched further by a descent on the exact mesh "
+            "distance; pairs that never collided are listed as comments at the end. Review it: a pair that "
+            "collides only in rare configurations may still have been missed (raise --samples)."),
         f"# Then: hybrid-collision build {out_name} -o {Path(out_name).with_suffix('.npz').name}",
         "format_version = 1",
         f"name = {_toml_str(name)}",
@@ -536,8 +657,17 @@ def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[d
         "ke = 20.0",
         "kv = 0.0",
     ]
+    if capsule_counts:
+        lines += ["", *_comment(f"---- {len(capsule_counts)} bodies of the capsule pairs with several capsules "
+                                "(fitted by cutting the body's convex hull; their union holds every mesh face): "
+                                "a pair is one row per capsule of A and capsule of B")]
+        for body, item in capsule_counts.items():
+            lines += [f"[capsules.{_toml_str(body)}]",
+                      f"count = {item['count']}    # saves {item['volume_saved_pct']:.0f} % of the volume of one capsule"]
     if capsule_pairs:
-        lines += ["", f"# ---- {len(capsule_pairs)} capsule pairs: one capsule per body, fitted around every mesh on its joint"]
+        rows = sum(pair["rows"] for pair in capsule_pairs)
+        lines += ["", f"# ---- {len(capsule_pairs)} capsule pairs ({rows} rows): the capsules of each body fitted around "
+                  "every mesh on its joint"]
     for pair in capsule_pairs:
         lines += ["", *_comment(pair["reason"]), "[[capsule_pairs]]", f"a = {_toml_str(pair['a'])}",
                   f"b = {_toml_str(pair['b'])}"]
@@ -545,7 +675,7 @@ def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[d
         lines += ["", f"# ---- {len(joint_pairs)} joint-space pairs: a learned distance in the joints between the bodies.",
                   "# Sampling sizes are modest so that a build takes minutes; for a production model raise them to",
                   "# n_random = 20000, n_surface = 4000, grid = 200 (2 joints) or n_random = 100000, n_surface = 20000,",
-                  "# grid = 60 (3 joints), as in the built-in solo12 and talos configs, and drop max_iter and",
+                  "# grid = 60 (3 joints), as in the built-in solo12_paper and talos configs, and drop max_iter and",
                   "# tune_iter from the approximator (defaults 3000 and 2000). A pair whose exact mesh labels agree with",
                   "# an earlier pair's under sign flips of its joints (left/right legs) reuses that pair's network",
                   "# (mirror_of, mirror_signs; its own offset is still calibrated on its own samples)."]
@@ -612,6 +742,7 @@ def _load(robot, srdf, package_dirs):
 def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: int = DEFAULT_SAMPLES,
                 seed: int = 0, lost_range_threshold: float = DEFAULT_LOST_RANGE_THRESHOLD,
                 name: str | None = None, local_search: bool = True, mirrors: bool = True,
+                max_capsules: int = INIT_MAX_CAPSULES, min_saving: float = INIT_MIN_SAVING,
                 progress: bool | None = None) -> InitResult:
     """Find a robot's collidable body pairs by sampling and write a commented collision config.
 
@@ -620,17 +751,22 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
     ``samples``: random configurations within the joint limits (seeded by ``seed``).
     ``lost_range_threshold``: share of the mesh-free sampled configurations in which the capsules of
     a 2–3-joint pair may collide before it becomes a joint-space pair. ``local_search``: for pairs
-    that never collided but whose capsules came within ``SEARCH_GAP``, also try perturbations of the
-    joints between the bodies near the samples where the capsules came closest (rare contacts).
+    that never collided but whose capsules came within ``SEARCH_GAP``, also descend the exact mesh
+    distance over the joints between the bodies from the samples where the capsules came closest
+    (rare contacts). ``max_capsules``, ``min_saving``: capsules per body, chosen by
+    ``fit_body_capsules`` for the bodies of pairs whose capsules overlap in some sample (1: one each).
     ``mirrors``: let a joint-space pair reuse an earlier pair's network (``mirror_of``) when their
     exact mesh labels agree under a sign flip of the joints on the sampled configurations
     (``MIRROR_*`` tolerances; joints matched by their place in the kinematic tree).
     The sampled configurations are in ``result.q`` and the labels in ``result.mesh_collision``.
     """
-    from hybrid_collision.capsules.fit import fit_capsule
+    from hybrid_collision.capsules.fit import check_capsule_count, fit_body_capsules, fit_capsule, union_volume
 
     start = time.perf_counter()
     samples = positive_int(samples, "samples")
+    max_capsules = check_capsule_count(max_capsules, "max_capsules")
+    if isinstance(min_saving, bool) or not isinstance(min_saving, (int, float)) or not 0 < min_saving < 1:
+        raise InputError(f"min_saving must be a share in (0, 1), got {min_saving!r}; e.g. {INIT_MIN_SAVING}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed must be an integer ≥ 0, got {seed!r}")
     try:
@@ -671,36 +807,55 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
                 candidates.append((i, j))
 
     used = sorted({k for pair in candidates for k in pair})
-    capsules = {bodies[k].name: fit_capsule(rob.body_vertices(bodies[k].name)) for k in used}
+    capsules = {bodies[k].name: [fit_capsule(rob.body_vertices(bodies[k].name))] for k in used}
     ranges = _sampling_ranges(rob)
     rng = np.random.default_rng(seed)
     q = ranges[:, 0] + (ranges[:, 1] - ranges[:, 0]) * rng.random((samples, rob.nq))
     mesh = caps = np.zeros((samples, len(candidates)), dtype=bool)
     caps_d = np.full((samples, len(candidates)), np.inf)
     found: dict[int, np.ndarray] = {}
+    savings: dict[str, float] = {}  # body with several capsules → share of its capsule volume saved
     exact = 0
     if candidates:
+        caps_d = _capsule_distances(_Sampler(rob, bodies, capsules, candidates), q)
+        if max_capsules > 1:
+            # several capsules only for the bodies of pairs whose single capsules overlap in some sample:
+            # only those are checked against the meshes and can lose range (fitting is slow)
+            overlap = (caps_d <= _TOUCH).any(axis=0)
+            fits: dict[bytes, list] = {}  # twins (left/right links with the same mesh) are fitted once
+            for k in sorted({m for c in np.flatnonzero(overlap) for m in candidates[c]}):
+                body = bodies[k].name
+                vertices = np.ascontiguousarray(rob.body_vertices(body))
+                key = hashlib.sha256(vertices.tobytes()).digest()
+                if key not in fits:
+                    fits[key] = fit_body_capsules(vertices, max_capsules, min_saving)
+                fitted = fits[key]
+                if len(fitted) > 1:
+                    savings[body] = 1.0 - union_volume(fitted) / capsules[body][0].volume
+                    capsules[body] = fitted
+            changed = [c for c, (i, j) in enumerate(candidates) if {bodies[i].name, bodies[j].name} & set(savings)]
+            if changed:
+                caps_d[:, changed] = _capsule_distances(
+                    _Sampler(rob, bodies, capsules, [candidates[c] for c in changed]), q)
         sampler = _Sampler(rob, bodies, capsules, candidates)
         bar = _progress_bar(samples, progress)
         try:
-            caps_d = np.concatenate([sampler.capsule_distances(q[i:i + 2048]) for i in range(0, samples, 2048)])
             caps = caps_d <= _TOUCH
             mesh = sampler.mesh_collisions(q, caps, bar)
         finally:
             bar.close()
         if local_search:
-            # rare contacts: search near the samples where the capsules came closest
+            # rare contacts: descend the exact mesh distance from the samples where the capsules came closest
             for k, (i, j) in enumerate(candidates):
                 if not mesh[:, k].any() and caps_d[:, k].min() <= SEARCH_GAP:
-                    path_idx = [model.joints[p].idx_q for p in paths[(i, j)]]
-                    hit = _local_search(sampler, q, caps_d, k, path_idx, ranges, rng)
+                    dofs = sorted({int(model.joints[p].idx_v) for p in paths[(i, j)]})
+                    hit = _local_search(sampler, q, caps_d, k, dofs, ranges)
                     if hit is not None:
                         found[k] = hit
         exact = sampler.exact_checks
 
-    capsule_pairs: list[dict] = []
-    joint_pairs: list[dict] = []
     lo, hi = rob.lower_limits, rob.upper_limits
+    entries: list[dict] = []  # the colliding candidates, in candidate order
     for k, (i, j) in enumerate(candidates):
         a, b = bodies[i], bodies[j]
         path = paths[(i, j)]
@@ -729,7 +884,9 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
                    f"meshes collide (found by a local search; in none of the {samples} samples)")
         if k in found:
             stats["collision_q"] = found[k].tolist()
-        if 2 <= len(path) <= 3 and lost >= threshold:
+        entry = {"a": a.name, "b": b.name, "path": path, "joints": joints, "lost": lost, "collide": collide,
+                 "stats": stats, "joint_space": 2 <= len(path) <= 3 and lost >= threshold, "twin": None}
+        if 2 <= len(path) <= 3:
             box, q_rest, turned = [], {}, []
             for p in path:
                 idx = model.joints[p].idx_q
@@ -745,37 +902,73 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
                 idx = model.joints[jid].idx_q
                 if not lo[idx] <= 0.0 <= hi[idx]:
                     q_rest[model.names[jid]] = float(0.5 * (lo[idx] + hi[idx]))
-            reason = (f"joint-space pair: {collide}; their capsules collide in {100 * lost:.1f} % of the samples "
-                      f"where the meshes are free (≥ {100 * threshold:.0f} %: capsules would lose that range of "
-                      f"motion); their relative placement depends only on {', '.join(joints)}")
-            joint_pairs.append({"bodies_a": [a.name], "bodies_b": [b.name], "joints": joints, "reason": reason,
-                                "box": box, "box_note": note, "q_rest": q_rest, **stats})
-        else:
-            if len(path) > 3:
-                why = f"{len(path)} joints between the bodies (> 3: too many for a joint-space pair)"
-            elif len(path) < 2:
-                why = (f"one joint of q between the bodies ({joints[0]}; the others are mimic joints following "
-                       "it): too few for a joint-space pair")
+            entry["pair"] = {"bodies_a": [a.name], "bodies_b": [b.name], "joints": joints, "box": box,
+                             "box_note": note, "q_rest": q_rest, **stats}
+        entries.append(entry)
+
+    mirror_start = time.perf_counter()
+    if mirrors:
+        # twins split alike: a 2–3-joint capsule pair whose exact labels mirror those of a joint-space
+        # pair (left/right legs) is the same collision problem, so it becomes a joint-space pair too
+        # (its capsules' share can fall on the other side of the threshold by the capsules' asymmetry)
+        learned = [e for e in entries if e["joint_space"]]
+        others = [e for e in entries if not e["joint_space"] and "pair" in e]
+        if learned and others:
+            pool = learned + others
+            for p2, mirror in _find_mirrors(rob, bodies, candidates, [e["pair"] for e in pool], q, mesh,
+                                            ranges).items():
+                if p2 >= len(learned) and mirror.source < len(learned):
+                    pool[p2]["joint_space"], pool[p2]["twin"] = True, pool[mirror.source]
+    twin_seconds = time.perf_counter() - mirror_start
+
+    capsule_pairs: list[dict] = []
+    joint_pairs: list[dict] = []
+    for entry in entries:
+        lost, collide, joints = entry["lost"], entry["collide"], entry["joints"]
+        if entry["joint_space"]:
+            if entry["twin"] is None:
+                why = (f"their capsules collide in {100 * lost:.1f} % of the samples where the meshes are free "
+                       f"(≥ {100 * threshold:.0f} %: capsules would lose that range of motion)")
             else:
-                why = (f"capsules collide in only {100 * lost:.1f} % of the mesh-free samples "
-                       f"(< {100 * threshold:.0f} %)")
-            reason = f"capsule pair: {collide}; {why}"
-            capsule_pairs.append({"a": a.name, "b": b.name, "reason": reason, **stats})
+                twin = entry["twin"]
+                why = (f"their capsules collide in {100 * lost:.1f} % of the samples where the meshes are free "
+                       f"(< {100 * threshold:.0f} %), but the exact labels mirror those of {twin['a']}:{twin['b']} "
+                       f"(a joint-space pair, its capsules {100 * twin['lost']:.1f} %): twins are split alike")
+            reason = (f"joint-space pair: {collide}; {why}; their relative placement depends only on "
+                      f"{', '.join(joints)}")
+            joint_pairs.append({**entry["pair"], "reason": reason})
+            continue
+        path = entry["path"]
+        if len(path) > 3:
+            why = f"{len(path)} joints between the bodies (> 3: too many for a joint-space pair)"
+        elif len(path) < 2:
+            why = (f"one joint of q between the bodies ({joints[0]}; the others are mimic joints following "
+                   "it): too few for a joint-space pair")
+        else:
+            why = (f"capsules collide in only {100 * lost:.1f} % of the mesh-free samples "
+                   f"(< {100 * threshold:.0f} %)")
+        rows = len(capsules[entry["a"]]) * len(capsules[entry["b"]])
+        capsule_pairs.append({"a": entry["a"], "b": entry["b"], "reason": f"capsule pair: {collide}; {why}",
+                              "rows": rows, **entry["stats"]})
 
     mirror_start = time.perf_counter()
     if mirrors and len(joint_pairs) > 1:
         found_mirrors = _find_mirrors(rob, bodies, candidates, joint_pairs, q, mesh, ranges)
         for p2, mirror in found_mirrors.items():
             _apply_mirror(model, joint_pairs[p2], joint_pairs[mirror.source], mirror, ranges, samples)
-    mirror_seconds = time.perf_counter() - mirror_start
+    mirror_seconds = time.perf_counter() - mirror_start + twin_seconds
 
     out_path = Path(output) if output is not None else None
     out_dir = out_path.parent if out_path is not None else Path.cwd()
+    in_pairs = [body for pair in capsule_pairs for body in (pair["a"], pair["b"])]
+    counts = {body: {"count": len(capsules[body]), "volume_saved_pct": 100 * savings[body]}
+              for body in dict.fromkeys(in_pairs) if body in savings}
     text = _render(rob, label, source, out_dir, capsule_pairs, joint_pairs, skipped, samples, seed,
-                   threshold, srdf_used, out_path.name if out_path is not None else f"{label}.toml")
+                   threshold, srdf_used, out_path.name if out_path is not None else f"{label}.toml", counts)
     result = InitResult(path=str(out_path) if out_path is not None else None, robot=label, text=text,
                         capsule_pairs=capsule_pairs, joint_space_pairs=joint_pairs, skipped=skipped,
-                        samples=samples, seed=int(seed), exact_checks=exact, mirror_seconds=mirror_seconds, q=q,
+                        samples=samples, seed=int(seed), exact_checks=exact, mirror_seconds=mirror_seconds,
+                        capsule_counts=counts, q=q,
                         mesh_collision={f"{bodies[i].name}:{bodies[j].name}": mesh[:, k]
                                         for k, (i, j) in enumerate(candidates)})
     if not capsule_pairs and not joint_pairs:
