@@ -166,12 +166,12 @@ def test_strict_c89_and_later_standards(solo_lib, solo_lib_float):
         assert "-Werror" in lib.generation["compile_command"]
         check_strict(lib.code.c_path, std="-std=c99")
     h = re.sub(r"\(\s+", "(", re.sub(r",\s+", ", ", solo_lib.code.h_path.read_text()))
-    assert "#define SOLO12_NQ 12" in h and "#define SOLO12_NPAIRS 24" in h
-    assert ("int solo12_distances(const solo12_real q[SOLO12_NQ], solo12_real d[SOLO12_NPAIRS], "
-            "solo12_real J[SOLO12_NPAIRS * SOLO12_NQ])") in h
-    assert "int solo12_safety_torque(" in h and "int solo12_distances_batch(" in h
-    assert "extern const char *const solo12_joint_names[SOLO12_NQ];" in h
-    table = (ctypes.c_char_p * 12).in_dll(solo_lib._dll, "solo12_joint_names")
+    assert "#define SOLO12_PAPER_NQ 12" in h and "#define SOLO12_PAPER_NPAIRS 24" in h
+    assert ("int solo12_paper_distances(const solo12_paper_real q[SOLO12_PAPER_NQ], "
+            "solo12_paper_real d[SOLO12_PAPER_NPAIRS], solo12_paper_real J[SOLO12_PAPER_NPAIRS * SOLO12_PAPER_NQ])") in h
+    assert "int solo12_paper_safety_torque(" in h and "int solo12_paper_distances_batch(" in h
+    assert "extern const char *const solo12_paper_joint_names[SOLO12_PAPER_NQ];" in h
+    table = (ctypes.c_char_p * 12).in_dll(solo_lib._dll, "solo12_paper_joint_names")
     assert [t.decode() for t in table] == solo_lib.joint_names == hc.load_robot("solo12").joint_names
 
 
