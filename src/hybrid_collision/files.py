@@ -90,10 +90,14 @@ def atomic_output(path, suffix: str = "") -> Iterator[BinaryIO]:
                 raise
             finally:
                 os.close(dir_fd)
+        if unnamed:  # Linux: rename right after the link, so the hidden name lives two system calls
+            os.replace(tmp, path)
+            tmp = None
         fd, opened = None, fd
-        os.close(opened)  # closed before the rename, which Windows refuses on an open file
-        os.replace(tmp, path)
-        tmp = None
+        os.close(opened)  # a named temporary is closed before the rename, which Windows refuses on an open file
+        if tmp is not None:
+            os.replace(tmp, path)
+            tmp = None
     except BaseException as exc:
         if tmp is not None:
             tmp.unlink(missing_ok=True)
