@@ -68,7 +68,9 @@ def test_a_changed_model_never_loads_a_stale_library(tmp_path):
     np.testing.assert_allclose(after, reference.evaluate(Q).distances, atol=1e-12)
 
 
-@pytest.mark.parametrize("damage", ["garbage", "truncated", "foreign"])
+@pytest.mark.parametrize("damage", ["garbage",  # the other two compile the whole shipped model again: slow
+                                    pytest.param("truncated", marks=pytest.mark.slow),
+                                    pytest.param("foreign", marks=pytest.mark.slow)])
 def test_a_damaged_or_foreign_library_is_rebuilt(tmp_path, damage):
     expected = hc.load_model("solo12", backend="numpy").evaluate(Q).distances
     hc.load_model("solo12", backend="c", cache_dir=tmp_path).evaluate(Q)
@@ -102,6 +104,7 @@ def test_damaged_sources_are_rebuilt(tmp_path):
                                hc.load_model("solo12", backend="numpy").evaluate(Q).distances, atol=1e-12)
 
 
+@pytest.mark.slow  # two concurrent compilations of the whole shipped model
 def test_two_processes_building_at_once_both_succeed(tmp_path):
     script = textwrap.dedent("""
         import sys, time, numpy as np, hybrid_collision as hc
