@@ -8,6 +8,7 @@ from __future__ import annotations
 import textwrap
 import warnings
 
+import example_robot_data as erd
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -16,7 +17,6 @@ import hybrid_collision as hc
 from hybrid_collision.build import build_capsule_model
 from hybrid_collision.codegen.kinematics import SymbolicKinematics
 from hybrid_collision.config import parse_config
-from hybrid_collision.joint_kinds import urdf_path_of
 from hybrid_collision.jointspace.pair import JointSpacePair
 
 #: A small tree: an unaligned continuous joint, a revolute joint, a prismatic leader with a mimic
@@ -146,7 +146,7 @@ def test_panda_finger_follows_its_leader(panda):
     assert panda.nq == 8 and "panda_finger_joint2" not in panda.joint_names
     assert [(m.follower, m.leader, m.multiplier, m.offset) for m in panda.mimic_joints] == [
         ("panda_finger_joint2", "panda_finger_joint1", 1.0, 0.0)]
-    ref = pin.buildModelFromUrdf(str(urdf_path_of("panda")))
+    ref = pin.buildModelFromUrdf(erd.robots_loader.loader("panda").df_path)
     model, data, ref_data = panda.model, panda.model.createData(), ref.createData()
 
     def ref_place(q, fid):
@@ -228,7 +228,7 @@ def test_capsule_rows_at_the_followers_true_pose(panda, panda_fingers):
 
     _, model = panda_fingers
     table = tomllib.loads(PANDA_CAPSULES_TOML)["capsules"]
-    ref = pin.buildModelFromUrdf(str(urdf_path_of("panda")))
+    ref = pin.buildModelFromUrdf(erd.robots_loader.loader("panda").df_path)
     ref_data = ref.createData()
     rng = np.random.default_rng(2)
     qs = rng.uniform(panda.lower_limits, panda.upper_limits, (40, 8))
@@ -340,7 +340,6 @@ def test_joint_space_pair_over_a_continuous_joint_spans_one_turn():
 def test_continuous_joints_of_a_loader_model():
     """kinova (three continuous arm joints, a reference posture): the robot's frames at angles θ equal
     the loader's own model at (cos θ, sin θ); the SRDF posture is converted."""
-    import example_robot_data as erd
 
     robot = hc.load_robot("kinova")
     loaded = erd.load("kinova").model

@@ -12,6 +12,7 @@ from importlib import resources
 from pathlib import Path
 
 from hybrid_collision.errors import ConfigError
+from hybrid_collision.robot import GEOMETRY_SOURCES
 from hybrid_collision.validation import is_finite_real
 
 CONFIG_FORMAT_VERSION = 1
@@ -197,7 +198,7 @@ def _robot_source(table: dict, base: Path | None) -> RobotSource:
     if (erd is None) == (urdf is None):
         raise ConfigError("[robot] needs exactly one of example_robot_data = NAME or urdf = PATH")
     geometry = _get(table, "geometry", str, where, default="urdf")
-    if geometry not in ("urdf", "loader"):
+    if geometry not in GEOMETRY_SOURCES:
         raise ConfigError(f'[robot].geometry must be "urdf" (the URDF\'s own collision geometry) or "loader" '
                           f"(example-robot-data's, checked against the URDF), got {geometry!r}")
     if geometry != "urdf" and erd is None:

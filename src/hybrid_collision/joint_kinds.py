@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -269,21 +268,3 @@ def full_configuration(loaded: pin.Model, robot_model: pin.Model) -> FullConfigu
         cos_sin.append(joint.nq == 2 and robot_model.joints[j].nq == 1)
         names.append(name)
     return FullConfiguration(nq=int(loaded.nq), index=tuple(index), cos_sin=tuple(cos_sin), joint_names=tuple(names))
-
-
-def urdf_path_of(name: str) -> Path | None:
-    """The URDF of an example-robot-data robot, located without loading it again (None: an SDF robot
-    or not found)."""
-    try:
-        import example_robot_data as erd
-        from example_robot_data.robots_loader import getModelPath
-
-        cls = erd.robots_loader.ROBOTS.get(name)
-        if cls is None or not getattr(cls, "urdf_filename", "") or getattr(cls, "sdf_filename", ""):
-            return None
-        rel = Path(cls.path) / cls.urdf_subpath / cls.urdf_filename
-        base = cls.model_path or getModelPath(str(rel))
-        path = Path(base) / rel
-        return path if path.is_file() else None
-    except Exception:  # noqa: BLE001 - a URDF we cannot locate only means no mimic joints are read
-        return None

@@ -16,6 +16,7 @@ from hybrid_collision.capsules.model import BodyCapsules, CapsuleModel, CapsuleP
 from hybrid_collision.config import RobotSource
 from hybrid_collision.errors import HybridCollisionError, ModelFileError
 from hybrid_collision.files import atomic_output, read_npz, state_digest
+from hybrid_collision.robot import GEOMETRY_SOURCES
 from hybrid_collision.result import CollisionResult
 
 MODEL_FORMAT = "hybrid-collision/model"
@@ -419,7 +420,7 @@ def _robot_source(entry, where: str) -> RobotSource:
     if erd is not None and not isinstance(erd, str):
         raise ModelFileError(f"{where}: its robot name {erd!r} is not a string")
     geometry = entry.get("geometry", "urdf")
-    if geometry not in ("urdf", "loader") or (geometry != "urdf" and erd is None):
+    if geometry not in GEOMETRY_SOURCES or (geometry != "urdf" and erd is None):
         raise ModelFileError(f"{where}: its robot geometry {geometry!r} is not \"urdf\" or (example-robot-data "
                              "only) \"loader\"; rebuild the model")
     return RobotSource(example_robot_data=erd, urdf=urdf, srdf=entry.get("srdf"), package_dirs=tuple(dirs),

@@ -27,7 +27,6 @@ from hybrid_collision.joint_kinds import (
     full_configuration,
     independent_joints,
     urdf_mimic_joints,
-    urdf_path_of,
 )
 from hybrid_collision.validation import as_finite_array
 
@@ -334,7 +333,7 @@ class GeometryWarning(UserWarning):
     """A loader's collision geometry differs from its URDF's and is used because it was asked for."""
 
 
-def _from_example_robot_data(name: str, geometry: str = "urdf") -> tuple[pin.Model, pin.GeometryModel, dict, str | None]:
+def _from_example_robot_data(name: str, geometry: str = "urdf") -> tuple[pin.Model, pin.GeometryModel, dict, str | None, Path | None]:
     import example_robot_data as erd
 
     if geometry not in GEOMETRY_SOURCES:
@@ -351,14 +350,13 @@ def _from_example_robot_data(name: str, geometry: str = "urdf") -> tuple[pin.Mod
     source: dict = {"example_robot_data": name}
     model, geom = loaded.robot.model, loaded.robot.collision_model
     description = str(getattr(loaded, "df_path", ""))
-    if description.lower().endswith(".urdf") and Path(description).is_file():
+    urdf = Path(description) if description.lower().endswith(".urdf") and Path(description).is_file() else None
+    if urdf is not None:  # (None: an SDF robot, nothing to compare with)
         own = pin.buildGeomFromUrdf(model, description, pin.GeometryType.COLLISION,
                                     package_dirs=[str(Path(loaded.model_path) / ".." / "..")])
         differences = geometry_differences(model, own, geom)
         if differences and geometry == "urdf":
-            own.addAllCollisionPairs()
-            if srdf is not None:
-                pin.removeCollisionPairs(model, own, srdf)
+            _collision_pairs(model, own, srdf)
             geom = own
         elif differences:
             warnings.warn(
@@ -369,10 +367,20 @@ def _from_example_robot_data(name: str, geometry: str = "urdf") -> tuple[pin.Mod
             source["geometry"] = geometry
         if differences:
             source["loader_geometry_differences"] = differences
-    return model, geom, source, srdf
+    return model, geom, source, srdf, urdf
 
 
-def _from_urdf(urdf, srdf, package_dirs) -> tuple[pin.Model, pin.GeometryModel, dict, str | None]:
+def _collision_pairs(model: pin.Model, geom: pin.GeometryModel, srdf) -> None:
+    """Every geometry pair, less those the SRDF (if any) disables."""
+    geom.addAllCollisionPairs()
+    if srdf is not None:
+        try:
+            pin.removeCollisionPairs(model, geom, str(srdf))
+        except (RuntimeError, ValueError) as exc:
+            raise RobotError(f"could not read SRDF {str(srdf)!r}: {exc}") from None
+
+
+def _from_urdf(urdf, srdf, package_dirs) -> tuple[pin.Model, pin.GeometryModel, dict, str | None, Path]:
     urdf = Path(urdf)
     if not urdf.is_file():
         raise RobotError(f"URDF file not found: {str(urdf)!r}; check the path")
@@ -387,18 +395,14 @@ def _from_urdf(urdf, srdf, package_dirs) -> tuple[pin.Model, pin.GeometryModel, 
         raise RobotError(
             f"could not load URDF {str(urdf)!r} (a mesh missing or package_dirs wrong?): {exc}"
         ) from None
-    geom.addAllCollisionPairs()
     source = {"urdf": str(urdf), "package_dirs": dirs}
     if srdf is not None:
         srdf = Path(srdf)
         if not srdf.is_file():
             raise RobotError(f"SRDF file not found: {str(srdf)!r}; check the path")
-        try:
-            pin.removeCollisionPairs(model, geom, str(srdf))
-        except (RuntimeError, ValueError) as exc:
-            raise RobotError(f"could not read SRDF {str(srdf)!r}: {exc}") from None
         source["srdf"] = str(srdf)
-    return model, geom, source, None if srdf is None else str(srdf)
+    _collision_pairs(model, geom, srdf)
+    return model, geom, source, None if srdf is None else str(srdf), urdf
 
 
 def load_robot(name: str | None = None, *, urdf=None, srdf=None, package_dirs=None,
@@ -414,14 +418,14 @@ def load_robot(name: str | None = None, *, urdf=None, srdf=None, package_dirs=No
     if (name is None) == (urdf is None):
         raise RobotError("give either a robot name (e.g. 'solo12') or urdf=PATH, not both or neither")
     if name is not None:
-        model, geom, source, srdf_path = _from_example_robot_data(name, geometry)
+        model, geom, source, srdf_path, urdf_path = _from_example_robot_data(name, geometry)
         label = name
     else:
-        model, geom, source, srdf_path = _from_urdf(urdf, srdf, package_dirs)
+        model, geom, source, srdf_path, urdf_path = _from_urdf(urdf, srdf, package_dirs)
         label = Path(urdf).stem
     full_nq = model.nq
     fixed, fixed_geom = _fixed_base(model, geom, label)
-    fixed, continuous, mimics = _independent_joints(fixed, label, urdf if name is None else urdf_path_of(name))
+    fixed, continuous, mimics = _independent_joints(fixed, label, urdf_path)
     _check_joints(fixed, label)
     adjacent = srdf_adjacent_links(srdf_path) if srdf_path is not None else ()
     return Robot(name=label, model=fixed, collision_model=fixed_geom, full_nq=full_nq, source=source,
