@@ -34,6 +34,16 @@ def solo(tmp_path_factory):
     return init_config("solo12", path, samples=SAMPLES, seed=0, progress=False), load_robot("solo12")
 
 
+@pytest.fixture(scope="module")
+def solo_joint_space(tmp_path_factory):
+    """init with a 5 % threshold: the base vs lower-leg pairs, whose capsules lose about 10 % of the
+    free samples (the default threshold's edge, so either side by the sample), are joint-space pairs
+    for sure, as the mirror tests need."""
+    path = tmp_path_factory.mktemp("init_js") / "solo12.toml"
+    return (init_config("solo12", path, samples=SAMPLES, seed=0, lost_range_threshold=0.05, progress=False),
+            load_robot("solo12"))
+
+
 class _Checker:
     """Exact mesh collision of body pairs, built here with Pinocchio's own collision routine
     (independent of the code under test): every geometry on one joint against every one on the other."""
@@ -205,8 +215,8 @@ def test_build_takes_the_solo12_file(solo, tmp_path):
 PAPER_SIGNS = {"FL": (1, 1, 1), "FR": (-1, 1, 1), "HL": (1, -1, -1), "HR": (-1, -1, -1)}
 
 
-def test_solo12_mirrors_reuse_the_fl_networks_under_the_papers_flips(solo):
-    result, robot = solo
+def test_solo12_mirrors_reuse_the_fl_networks_under_the_papers_flips(solo_joint_space):
+    result, robot = solo_joint_space
     joint = {p["bodies_b"][0]: p for p in result.joint_space_pairs}
     for part, k in (("UPPER_LEG", 2), ("LOWER_LEG", 3)):
         assert "mirror_of" not in joint[f"FL_{part}"]
@@ -257,7 +267,7 @@ def test_structural_twins_that_are_not_mirrors_are_rejected():
         assert np.sum(labels_one != labels_two) > 0.5 * np.sum(labels_one | labels_two), signs
 
 
-def test_labels_that_do_not_agree_are_rejected(solo, monkeypatch):
+def test_labels_that_do_not_agree_are_rejected(solo_joint_space, monkeypatch):
     """The decision rests on the labels, not on the collision share: FR's lower-leg labels taken at
     other configurations (same share) are no mirror of FL's; nor are FR's own labels with three
     of them made wrong far from contact (within the 10 % budget, but the surfaces differ there)."""
@@ -265,7 +275,7 @@ def test_labels_that_do_not_agree_are_rejected(solo, monkeypatch):
 
     from hybrid_collision.init_config import _bodies, _find_mirrors, _sampling_ranges
 
-    result, robot = solo
+    result, robot = solo_joint_space
     legs = ("FL_LOWER_LEG", "FR_LOWER_LEG")
     pairs = [dict(p, joints=[f"{p['bodies_b'][0][:2]}_{j}" for j in ("HAA", "HFE", "KFE")])
              for p in result.joint_space_pairs if p["bodies_b"][0] in legs]

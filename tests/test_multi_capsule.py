@@ -17,6 +17,7 @@ from hybrid_collision.capsules.fit import (
     fit_body_capsules,
     fit_capsule,
     fit_capsules,
+    union_coverage_margin,
     union_volume,
 )
 from hybrid_collision.capsules.model import CapsulePair, capsules_of
@@ -276,3 +277,22 @@ def test_k2_calls_fewer_free_configurations_colliding_and_misses_none(panda):
         assert not np.any(truth & ~pred), f"k = {count} misses a collision"
         fp[count] = int((free & pred.any(axis=1)).sum())
     assert fp[2] < fp[1]
+
+
+def test_a_body_of_several_geometries_gets_one_capsule_per_geometry_where_that_is_tighter():
+    """A thin box (a shin) with a sphere at its end (a foot), as go1's calf: the hull cut mixes the
+    two; grouped by geometry, the box gets the capsule of its cross-section's half-diagonal and the
+    sphere one of its own radius (up to the circumscribed points of the primitive)."""
+    from hybrid_collision.robot import _sphere
+
+    half = np.array([0.1, 0.008, 0.008])
+    box = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    foot = _sphere(0.02) + [0.1, 0.0, 0.0]
+    caps = fit_capsules([box, foot], 2)
+    radii = sorted(c.radius for c in caps)
+    assert radii[0] == pytest.approx(np.hypot(0.008, 0.008), rel=5e-3)  # min volume may trade length for radius
+    assert 0.02 <= radii[1] <= 0.021
+    whole = np.vstack([box, foot])
+    assert union_coverage_margin(caps, whole) <= 1e-12
+    assert union_volume(caps) < union_volume(fit_capsules(whole, 2))  # the hull cut of one cloud is looser
+    assert fit_capsules([box, foot], 1)[0].radius == pytest.approx(fit_capsule(whole).radius)

@@ -886,10 +886,10 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
             fits: dict[bytes, list] = {}  # twins (left/right links with the same mesh) are fitted once
             for k in sorted({m for c in np.flatnonzero(overlap) for m in candidates[c]}):
                 body = bodies[k].name
-                vertices = np.ascontiguousarray(rob.body_vertices(body))
-                key = hashlib.sha256(vertices.tobytes()).digest()
+                pieces = [np.ascontiguousarray(p) for p in rob.body_geometry_vertices(body)]
+                key = hashlib.sha256(b"".join(p.tobytes() + b"|" for p in pieces)).digest()
                 if key not in fits:
-                    fits[key] = fit_body_capsules(vertices, max_capsules, min_saving)
+                    fits[key] = fit_body_capsules(pieces, max_capsules, min_saving)
                 fitted = fits[key]
                 if len(fitted) > 1:
                     savings[body] = 1.0 - union_volume(fitted) / capsules[body][0].volume

@@ -223,6 +223,14 @@ class Robot:
         rot, trans = obj.placement.rotation, obj.placement.translation
         return local @ rot.T + trans
 
+    def body_geometry_vertices(self, body: str) -> list[np.ndarray]:
+        """The collision vertices of a body, one (N_i, 3) array per geometry on its joint, in the
+        body's link frame (the pieces :func:`~hybrid_collision.capsules.fit.fit_capsules` may
+        start from)."""
+        placement = self.model.frames[self.body_frame_id(body)].placement  # link in joint frame
+        return [(self.geometry_vertices(i) - placement.translation) @ placement.rotation
+                for i in self.body_geometry_ids(body)]
+
     def body_vertices(self, body: str) -> np.ndarray:
         """All collision-mesh vertices of a body (every geometry on its joint), in the body's
         link frame, stacked (N, 3)."""

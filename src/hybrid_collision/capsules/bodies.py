@@ -34,7 +34,7 @@ def body_capsules(robot, config) -> dict[str, BodyCapsules]:
             caps = tuple(Capsule(c.a, c.b, c.radius) for c in spec.explicit)
         elif spec is not None and spec.count is not None and spec.count > 1:
             try:
-                caps = tuple(fit_capsules(robot.body_vertices(body), spec.count))
+                caps = tuple(fit_capsules(robot.body_geometry_vertices(body), spec.count))
             except InputError as exc:
                 raise ConfigError(f"[capsules.{body}].count = {spec.count}: {exc}") from None
         else:

@@ -332,13 +332,20 @@ def _split(part: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, Capsule, Ca
     return best
 
 
-def _greedy_fits(v: np.ndarray, max_count: int):
-    """Yield the capsules for k = 1, 2, …, max_count. The body is its convex hull, cut into convex
-    pieces: each step cuts in two the piece whose best cut (:func:`_split`) saves the most volume,
-    and each piece gets its own capsule, which covers the piece (it covers the piece's vertices and
-    a capsule is convex). So the union covers the whole hull, every mesh face included."""
-    parts = [v]
-    capsules = [fit_capsule(v)]
+def _pieces(vertices) -> list[np.ndarray]:
+    """A body's vertices as checked clouds: one (N, 3) cloud, or a list of them (one per geometry)."""
+    if isinstance(vertices, (list, tuple)) and vertices and all(
+            isinstance(p, np.ndarray) and p.ndim == 2 for p in vertices):
+        return [_check_vertices(p) for p in vertices]
+    return [_check_vertices(vertices)]
+
+
+def _cut_fits(parts: list[np.ndarray], capsules: list[Capsule], max_count: int):
+    """Yield the capsules for k = len(parts), …, max_count. Each piece is a convex hull with its own
+    capsule; each step cuts in two the piece whose best cut (:func:`_split`) saves the most volume.
+    A capsule covers its piece (it covers the piece's vertices and is convex), so the union covers
+    every piece, every mesh face included."""
+    parts, capsules = list(parts), list(capsules)
     yield list(capsules)
     splits: dict[int, tuple | None] = {}
     while len(capsules) < max_count:
@@ -357,20 +364,74 @@ def _greedy_fits(v: np.ndarray, max_count: int):
         yield list(capsules)
 
 
+def _geometry_groups(pieces: list[np.ndarray]) -> dict[int, tuple[list[np.ndarray], list[Capsule]]]:
+    """Groups of a body's geometries for every count from len(pieces) down to 1, each group
+    with its capsule: one per geometry, then repeatedly the two groups whose merged capsule
+    (ranked by the cheap PCA capsule) adds the least volume are merged."""
+    groups = list(pieces)
+    capsules = [fit_capsule(p) for p in groups]
+    out = {len(groups): (list(groups), list(capsules))}
+    while len(groups) > 1:
+        best = None
+        for i in range(len(groups)):
+            for j in range(i + 1, len(groups)):
+                cost = pca_capsule(np.vstack([groups[i], groups[j]])).volume - capsules[i].volume - capsules[j].volume
+                if best is None or cost < best[0]:
+                    best = (cost, i, j)
+        _, i, j = best
+        groups[i] = np.vstack([groups[i], groups[j]])
+        capsules[i] = fit_capsule(groups[i])
+        del groups[j], capsules[j]
+        out[len(groups)] = (list(groups), list(capsules))
+    return out
+
+
+def _greedy_fits(vertices, max_count: int):
+    """Yield the capsules for k = 1, 2, …, max_count: the body's convex hull cut into k convex
+    pieces (:func:`_cut_fits`), or — for a body of several geometries (a shin and a foot sphere)
+    — its geometries grouped into k, then cut further (:func:`_cut_fits`), whichever union has the
+    smaller volume (:func:`union_volume`). One capsule covers the whole hull either way."""
+    pieces = _pieces(vertices)
+    whole = pieces[0] if len(pieces) == 1 else np.vstack(pieces)
+    from_hull = _cut_fits([whole], [fit_capsule(whole)], max_count)
+    yield next(from_hull)
+    if len(pieces) == 1 or max_count == 1:
+        yield from from_hull
+        return
+    groups = _geometry_groups(pieces)
+    from_geometries = None
+    for k in range(2, max_count + 1):
+        cut = next(from_hull, None)
+        if k in groups:
+            grouped = groups[k][1]
+        else:
+            if from_geometries is None:
+                parts, caps = groups[len(pieces)]
+                from_geometries = _cut_fits(parts, caps, max_count)
+                next(from_geometries)  # its first is the geometries' own capsules (k = len(pieces))
+            grouped = next(from_geometries, None)
+        options = [fits for fits in (cut, grouped) if fits is not None]
+        if not options:
+            raise InputError(f"the vertices are a single point: ask for 1 capsule, not {max_count}")
+        yield min(options, key=union_volume) if len(options) > 1 else options[0]
+
+
 def fit_capsules(vertices, count: int) -> list[Capsule]:
-    """``count`` capsules whose union covers every vertex of an (N, 3) cloud (link frame, m).
+    """``count`` capsules whose union covers every vertex of an (N, 3) cloud (link frame, m), or
+    of every cloud of a list of them (a body's geometries, :meth:`Robot.body_geometry_vertices`).
 
     The convex hull of the cloud is cut recursively into convex pieces by planes normal to a
     piece's principal axes (each cut chosen to minimise the two pieces' capsule volumes, the piece
-    whose cut saves most cut first), and each piece gets :func:`fit_capsule`. The union covers the
-    whole hull (so every mesh face, not only every vertex): :func:`union_coverage_margin` ≤ 0 up
-    to round-off. ``count = 1`` is :func:`fit_capsule`.
+    whose cut saves most cut first), and each piece gets :func:`fit_capsule`. For a list, the
+    geometries grouped into ``count`` (then cut further) compete with that, by the union's volume.
+    The union covers the whole hull of each piece (so every mesh face, not only every vertex):
+    :func:`union_coverage_margin` ≤ 0 up to round-off. ``count = 1`` is :func:`fit_capsule` of all.
     Deterministic (no randomness); capsules in the order the parts were made.
     """
-    v = _check_vertices(vertices)
+    _pieces(vertices)
     count = check_capsule_count(count)
     fits = None
-    for fits in _greedy_fits(v, count):
+    for fits in _greedy_fits(vertices, count):
         pass
     return fits
 
@@ -380,13 +441,13 @@ def fit_body_capsules(vertices, max_count: int = 3, min_saving: float = MIN_SAVI
     (:func:`fit_capsules`) replace ``k`` only when the union's volume (:func:`union_volume`)
     drops by at least ``min_saving`` (a share, default :data:`MIN_SAVING`) of the ``k``-capsule
     volume; at most ``max_count``. Deterministic."""
-    v = _check_vertices(vertices)
+    _pieces(vertices)
     max_count = check_capsule_count(max_count, "max_count")
     if isinstance(min_saving, bool) or not isinstance(min_saving, (int, float)) or not 0 < min_saving < 1:
         raise InputError(f"min_saving must be a share in (0, 1), got {min_saving!r}")
     chosen, volume = None, None
     try:
-        for fits in _greedy_fits(v, max_count):
+        for fits in _greedy_fits(vertices, max_count):
             new = union_volume(fits)
             if chosen is not None and new > (1.0 - min_saving) * volume:
                 break
