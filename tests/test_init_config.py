@@ -448,3 +448,25 @@ def test_bad_capsule_options_are_refused_by_name(kwargs, culprit):
 
     with pytest.raises(InputError, match=culprit):
         init_config("panda", None, samples=10, progress=False, **kwargs)
+
+
+def test_the_split_follows_the_thresholds_by_joint_count(solo):
+    """A pair over 1–2 joints is learned once its capsules lose ≥ 3 % of the free samples (its
+    network loses less), over 3 joints ≥ 10 %; mirrored twins follow their pair; the file says so."""
+    from hybrid_collision.errors import InputError
+    from hybrid_collision.init_config import LOST_RANGE_THRESHOLDS
+
+    result, _ = solo
+    assert LOST_RANGE_THRESHOLDS == {1: 0.03, 2: 0.03, 3: 0.10}
+    for pair in result.capsule_pairs:
+        k = len(pair["path_joints"])
+        if 1 <= k <= 3:
+            assert pair["capsule_lost_pct"] < 100 * LOST_RANGE_THRESHOLDS[k], pair
+    for pair in result.joint_space_pairs:
+        limit = 100 * LOST_RANGE_THRESHOLDS[len(pair["joints"])]
+        assert pair["capsule_lost_pct"] >= limit or "twins are split alike" in pair["reason"], pair
+    assert "≥ 3 % (1-2 joints), 10 % (3 joints) of the sampled configurations" in " ".join(
+        line.lstrip("# ") for line in result.text.splitlines())
+    for bad in (1.5, -0.1, "a lot", True):
+        with pytest.raises(InputError, match="lost_range_threshold must be a share in"):
+            init_config("solo12", None, samples=10, lost_range_threshold=bad)

@@ -93,3 +93,19 @@ def test_bad_input(solo):
         oracle.in_collision(np.zeros((3, 3)))
     with pytest.raises(InputError):
         CollisionOracle("not a pair")
+
+
+def test_threads_do_not_change_the_answer(solo):
+    """Pinocchio's threads check the configurations of one batch in parallel: the same labels
+    (against coal called directly) for 1, 2 or 3 threads, small batches included."""
+    from hybrid_collision.jointspace.oracle import _LocalOracle
+
+    pair = solo12_shoulder(solo, "FR", 3)
+    qr = pair.uniform(300, np.random.default_rng(7))
+    want = coal_direct(solo, pair, qr)
+    for threads in (1, 2, 3):
+        local = _LocalOracle(pair, threads)
+        assert np.array_equal(local.in_collision(qr), want), threads
+        assert np.array_equal(local.in_collision(qr[:5]), want[:5]), threads
+    with pytest.raises(InputError, match="threads must be a positive integer"):
+        _LocalOracle(pair, 0)

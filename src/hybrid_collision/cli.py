@@ -459,14 +459,14 @@ def cmd_demo(args) -> int:
 
 
 def cmd_init(args) -> int:
-    from hybrid_collision.init_config import DEFAULT_LOST_RANGE_THRESHOLD, DEFAULT_SAMPLES, init_config
+    from hybrid_collision.init_config import DEFAULT_SAMPLES, init_config
     from hybrid_collision.model import json_safe
 
     path = _output_file(args.output, "-o")
     if args.samples is not None and args.samples < 1:
         raise InputError(f"--samples must be a positive integer, got {args.samples}")
-    threshold = DEFAULT_LOST_RANGE_THRESHOLD if args.lost_range_threshold is None else args.lost_range_threshold
-    if not 0.0 <= threshold <= 1.0:
+    threshold = args.lost_range_threshold
+    if threshold is not None and not 0.0 <= threshold <= 1.0:
         raise InputError(f"--lost-range-threshold must be a share in [0, 1], got {threshold}")
     from hybrid_collision.parallel import connect
 
@@ -635,7 +635,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("robot", metavar="ROBOT", help="built-in config name (e.g. solo12) or a TOML path")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="model file to write (.npz)")
     p.add_argument("--seed", type=int, default=0, help="seed of every sampler and trainer (default 0)")
-    p.add_argument("--jobs", type=int, default=1, help="processes for the collision oracle (default 1)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="worker processes for the collision oracle's large batches (default 1; its checks already "
+                        "run on a thread per core)")
     _add_scheduler(p, "the collision oracle's chunks")
     p.add_argument("--pose-rounds", type=int, default=3, metavar="N",
                    help="rounds of samples and refit for a free rest/SRDF pose a learned pair calls colliding "
@@ -653,7 +655,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grid", type=int, nargs="?", const=0, metavar="RES",
                    help="also label a uniform test grid (RES per joint; default: the config's)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--jobs", type=int, default=1, help="processes for the collision oracle (default 1)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="worker processes for the collision oracle's large batches (default 1; its checks already "
+                        "run on a thread per core)")
     _add_scheduler(p, "the collision oracle's chunks")
     p.add_argument("--plot", metavar="DIR", help="write the paper's Fig. 2/3 views of the dataset to DIR")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -785,8 +789,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="random configurations within the joint limits (default 3000)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--lost-range-threshold", type=float, metavar="SHARE",
-                   help="a pair with 2-3 joints between its bodies becomes a joint-space pair when its capsules "
-                        "collide in at least this share of the mesh-free samples (default 0.10)")
+                   help="a pair with 1-3 joints between its bodies becomes a joint-space pair when its capsules "
+                        "collide in at least this share of the mesh-free samples (default: 0.03 for 1-2 joints, "
+                        "0.10 for 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _add_quiet(p)
     _add_scheduler(p, "the exact labelling of the samples (chunks of 256 configurations)")

@@ -20,7 +20,8 @@ A pair whose meshes collide somewhere becomes
 * a **joint-space pair** when 2 or 3 joints lie on the kinematic-tree path between its bodies
   (their relative placement depends on those joints only) and its capsules would lose much of that
   range of motion: the capsules collide in at least ``lost_range_threshold`` of the sampled
-  configurations where the meshes are free;
+  configurations where the meshes are free (by default :data:`LOST_RANGE_THRESHOLDS`, by the
+  number of joints);
 * a **capsule pair** otherwise.
 
 Pairs that never collide in the samples (or collide in every one) go to ``skipped`` with the reason.
@@ -52,14 +53,17 @@ from hybrid_collision.parallel import map_ordered, scheduler_address
 from hybrid_collision.robot import joints_on_path, load_robot_from_source, srdf_adjacent_links
 from hybrid_collision.validation import positive_int
 
-__all__ = ["InitResult", "init_config", "DEFAULT_SAMPLES", "DEFAULT_LOST_RANGE_THRESHOLD", "INIT_MAX_CAPSULES",
+__all__ = ["InitResult", "init_config", "DEFAULT_SAMPLES", "LOST_RANGE_THRESHOLDS", "INIT_MAX_CAPSULES",
            "INIT_MIN_SAVING"]
 
 #: Random configurations checked by default (a few seconds on Solo12).
 DEFAULT_SAMPLES = 3000
-#: A 2–3-joint pair becomes a joint-space pair when its capsules collide in at least this share of
-#: the sampled configurations where its meshes are free.
-DEFAULT_LOST_RANGE_THRESHOLD = 0.10
+#: A pair with 1, 2 or 3 joints between its bodies becomes a joint-space pair when its capsules collide
+#: in at least this share of the sampled configurations where its meshes are free: a few times what
+#: its distance loses at init's sizes, so a learned pair is chosen where it saves range (1 joint: the
+#: exact interval distance, < 1 %; 2 joints: 0–2 % of the grid on solo12, panda, go1 and g1; 3 joints
+#: at init's modest sizes 2–9 %; benchmarks/robot_coverage.md).
+LOST_RANGE_THRESHOLDS = {1: 0.03, 2: 0.03, 3: 0.10}
 #: Capsules per body ``init`` may fit (``fit_body_capsules``): a pair of bodies with k_A and k_B
 #: capsules is k_A·k_B rows of the model.
 INIT_MAX_CAPSULES = 3
@@ -667,7 +671,7 @@ def _robot_table(source: dict, out_dir: Path) -> list[str]:
 
 
 def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[dict],
-            joint_pairs: list[dict], skipped: list[dict], samples: int, seed: int, threshold: float,
+            joint_pairs: list[dict], skipped: list[dict], samples: int, seed: int, threshold: str,
             srdf: str | None, out_name: str, capsule_counts: dict[str, dict]) -> str:
     from hybrid_collision import __version__
 
@@ -677,8 +681,8 @@ def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[d
             f"Found by sampling: {samples} random configurations within the joint limits (seed {seed}); a pair "
             "was checked where its fitted capsules touch, with coal's exact mesh collision. Candidates: every two "
             "bodies (everything rigidly attached to one joint) not on the same joint, not parent and child, not "
-            f"marked Adjacent by the SRDF ({srdf or 'none'}). Pairs with 2-3 joints between their bodies whose "
-            f"capsules collide in ≥ {100 * threshold:.0f} % of the sampled configurations where the meshes are "
+            f"marked Adjacent by the SRDF ({srdf or 'none'}). Pairs with 1-3 joints between their bodies whose "
+            f"capsules collide in ≥ {threshold} of the sampled configurations where the meshes are "
             "free are joint-space pairs (learned distance); the other colliding pairs are capsule pairs. "
             "Pairs whose capsules came within "
             f"{100 * SEARCH_GAP:.0f} cm but never collided were searched further by a descent on the exact mesh "
@@ -796,8 +800,34 @@ def _load(robot, srdf, package_dirs):
     return loaded, dict(loaded.source), (str(srdf) if srdf is not None else _srdf_path_of(text))
 
 
+def _thresholds(value) -> dict[int, float]:
+    """The capsule-loss threshold per number of joints: :data:`LOST_RANGE_THRESHOLDS` for None, else
+    the one share ``value`` for every count."""
+    if value is None:
+        return dict(LOST_RANGE_THRESHOLDS)
+    try:
+        share = float(value)
+    except (TypeError, ValueError):
+        share = float("nan")
+    if isinstance(value, bool) or not 0.0 <= share <= 1.0:
+        raise InputError(f"lost_range_threshold must be a share in [0, 1] (or None for the defaults by joint count, "
+                         f"{LOST_RANGE_THRESHOLDS}), got {value!r}")
+    return {k: share for k in LOST_RANGE_THRESHOLDS}
+
+
+def _threshold_text(thresholds: dict[int, float]) -> str:
+    """``"3 % (1-2 joints), 10 % (3 joints)"``, or ``"5 %"`` for one share."""
+    groups: dict[float, list[int]] = {}
+    for k, share in sorted(thresholds.items()):
+        groups.setdefault(share, []).append(k)
+    if len(groups) == 1:
+        return f"{100 * next(iter(groups)):.0f} %"
+    return ", ".join(f"{100 * share:.0f} % ({ks[0]}{'-' + str(ks[-1]) if len(ks) > 1 else ''} "
+                     f"joint{'s' if ks[-1] > 1 else ''})" for share, ks in groups.items())
+
+
 def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: int = DEFAULT_SAMPLES,
-                seed: int = 0, lost_range_threshold: float = DEFAULT_LOST_RANGE_THRESHOLD,
+                seed: int = 0, lost_range_threshold: float | None = None,
                 name: str | None = None, local_search: bool = True, mirrors: bool = True,
                 max_capsules: int = INIT_MAX_CAPSULES, min_saving: float = INIT_MIN_SAVING,
                 progress: bool | None = None, scheduler: str | None = None) -> InitResult:
@@ -807,7 +837,8 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
     :class:`~hybrid_collision.Robot`. ``output``: the TOML file to write (None: only return the text).
     ``samples``: random configurations within the joint limits (seeded by ``seed``).
     ``lost_range_threshold``: share of the mesh-free sampled configurations in which the capsules of
-    a 2–3-joint pair may collide before it becomes a joint-space pair. ``local_search``: for pairs
+    a 1–3-joint pair may collide before it becomes a joint-space pair (None: :data:`LOST_RANGE_THRESHOLDS`,
+    by the number of joints). ``local_search``: for pairs
     that never collided but whose capsules came within ``SEARCH_GAP``, also descend the exact mesh
     distance over the joints between the bodies from the samples where the capsules came closest
     (rare contacts). ``max_capsules``, ``min_saving``: capsules per body, chosen by
@@ -829,12 +860,7 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
         raise InputError(f"min_saving must be a share in (0, 1), got {min_saving!r}; e.g. {INIT_MIN_SAVING}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed must be an integer ≥ 0, got {seed!r}")
-    try:
-        threshold = float(lost_range_threshold)
-    except (TypeError, ValueError):
-        threshold = float("nan")
-    if not 0.0 <= threshold <= 1.0:
-        raise InputError(f"lost_range_threshold must be a share in [0, 1], got {lost_range_threshold!r}")
+    thresholds = _thresholds(lost_range_threshold)
     address = scheduler_address(scheduler)
     rob, source, srdf_used = _load(robot, srdf, package_dirs)
     srdf_used = os.path.normpath(srdf_used) if srdf_used else None
@@ -946,7 +972,7 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
         if k in found:
             stats["collision_q"] = found[k].tolist()
         entry = {"a": a.name, "b": b.name, "path": path, "joints": joints, "lost": lost, "collide": collide,
-                 "stats": stats, "joint_space": 1 <= len(path) <= 3 and lost >= threshold, "twin": None}
+                 "stats": stats, "joint_space": 1 <= len(path) <= 3 and lost >= thresholds[len(path)], "twin": None}
         if 1 <= len(path) <= 3:
             box, q_rest, turned = [], {}, []
             for p in path:
@@ -986,6 +1012,7 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
     joint_pairs: list[dict] = []
     for entry in entries:
         lost, collide, joints = entry["lost"], entry["collide"], entry["joints"]
+        threshold = thresholds.get(len(entry["path"]), float("nan"))
         if entry["joint_space"]:
             if entry["twin"] is None:
                 why = (f"their capsules collide in {100 * lost:.1f} % of the samples where the meshes are free "
@@ -1022,7 +1049,7 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
     counts = {body: {"count": len(capsules[body]), "volume_saved_pct": 100 * savings[body]}
               for body in dict.fromkeys(in_pairs) if body in savings}
     text = _render(rob, label, source, out_dir, capsule_pairs, joint_pairs, skipped, samples, seed,
-                   threshold, srdf_used, out_path.name if out_path is not None else f"{label}.toml", counts)
+                   _threshold_text(thresholds), srdf_used, out_path.name if out_path is not None else f"{label}.toml", counts)
     result = InitResult(path=str(out_path) if out_path is not None else None, robot=label, text=text,
                         capsule_pairs=capsule_pairs, joint_space_pairs=joint_pairs, skipped=skipped,
                         samples=samples, seed=int(seed), exact_checks=exact, mirror_seconds=mirror_seconds,

@@ -1,10 +1,12 @@
 """Ground truth: exact mesh collision and distance between two bodies (coal through Pinocchio).
 
 The oracle answers for batches of subspace configurations qR (N, k); every other joint is held
-at the pair's ``q_rest``. One *oracle call* = one configuration checked. With ``jobs > 1`` or a
-Dask ``scheduler`` (:mod:`hybrid_collision.parallel`) the batch is cut into fixed-size chunks, spread
-over worker processes and put back in order: the answer (and the call count) does not depend on
-``jobs`` or on where the chunks ran.
+at the pair's ``q_rest``. One *oracle call* = one configuration checked. A batch checked in this
+process runs on Pinocchio's threads, one per core the process may use (the calibration's searches
+and bisections: many small batches near contact, where a check is slowest). With ``jobs > 1`` or a
+Dask ``scheduler`` (:mod:`hybrid_collision.parallel`) a batch of two chunks or more is cut into
+fixed-size chunks, spread over worker processes (one thread each) and put back in order. The answer
+(and the call count) depends on none of these.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import uuid
 import numpy as np
 import pinocchio as pin
 
+from hybrid_collision.batching import available_cores
 from hybrid_collision.errors import InputError
 from hybrid_collision.jointspace.pair import JointSpacePair
 from hybrid_collision.parallel import map_ordered, scheduler_address
@@ -24,12 +27,15 @@ from hybrid_collision.validation import positive_int
 
 #: Configurations per chunk sent to a worker (fixed: results never depend on ``jobs``).
 CHUNK_SIZE = 4096
+#: Fewest configurations per thread worth Pinocchio's threads (a parallel region costs ~10 µs).
+MIN_CONFIGS_PER_THREAD = 16
 
 
 class _LocalOracle:
-    """Pinocchio/coal state for one process: a geometry model holding only the A×B pairs."""
+    """Pinocchio/coal state for one process: a geometry model holding only the A×B pairs, checked
+    on ``threads`` threads."""
 
-    def __init__(self, pair: JointSpacePair):
+    def __init__(self, pair: JointSpacePair, threads: int = 1):
         robot = pair.robot
         self.pair = pair
         self.model = robot.model
@@ -44,14 +50,16 @@ class _LocalOracle:
                 geom.addCollisionPair(pin.CollisionPair(local[a], local[b]))
         self.geom = geom
         self.geom_data = pin.GeometryData(geom)
-        self.pool = pin.GeometryPool(self.model, geom, 1) if hasattr(pin, "GeometryPool") else None
+        self.threads = positive_int(threads, "threads")
+        self.pool = pin.GeometryPool(self.model, geom, self.threads) if hasattr(pin, "GeometryPool") else None
 
     def in_collision(self, qr: np.ndarray) -> np.ndarray:
         q = self.pair.full_q(qr)
         if q.shape[0] == 0:
             return np.zeros(0, dtype=bool)
         if self.pool is not None:
-            out = pin.computeCollisionsInParallel(1, self.pool, np.asfortranarray(q.T), True)
+            threads = max(1, min(self.threads, q.shape[0] // MIN_CONFIGS_PER_THREAD))
+            out = pin.computeCollisionsInParallel(threads, self.pool, np.asfortranarray(q.T), True)
             return np.asarray(out, dtype=bool).copy()
         return np.array(
             [pin.computeCollisions(self.model, self.data, self.geom, self.geom_data, qi, True) for qi in q],
@@ -124,7 +132,7 @@ class CollisionOracle:
         self._ship_robot = not ({"example_robot_data"} & spec["source"].keys() or "urdf" in spec["source"])
         token = uuid.uuid4().hex if self._ship_robot else ""
         self._key = json.dumps(spec, sort_keys=True) + token
-        self._local = _LocalOracle(pair)
+        self._local = _LocalOracle(pair, available_cores())
         _CACHE.setdefault(self._key, self._local)
 
     def __getstate__(self):
@@ -139,7 +147,7 @@ class CollisionOracle:
         self.__dict__.update(state)
         if self.pair is None:
             self.pair = _rebuild_pair(self._spec, None)
-        self._local = _CACHE.get(self._key) or _CACHE.setdefault(self._key, _LocalOracle(self.pair))
+        self._local = _CACHE.get(self._key) or _CACHE.setdefault(self._key, _LocalOracle(self.pair, available_cores()))
 
     # ------------------------------------------------------------------ batched queries
     def _run(self, method: str, qr) -> np.ndarray:
