@@ -90,3 +90,22 @@ def test_long_commands_take_quiet(command, capsys):
     with pytest.raises(SystemExit):
         main([command, "--help"])
     assert "--quiet" in capsys.readouterr().out
+
+
+def test_build_logs_the_fit_and_the_calibration_off_a_terminal(capsys, tmp_path):
+    """A learned pair's steps each get a line with the elapsed time: the MLP's phases (with the share
+    done), then the calibration, which is most of a build and was silent before."""
+    from _configs import TINY_FL_SHOULDER_TOML, solo12_toml_head
+
+    config = tmp_path / "tiny.toml"
+    searched = TINY_FL_SHOULDER_TOML.replace("calibration = { search = false }", "")
+    assert searched != TINY_FL_SHOULDER_TOML
+    config.write_text(solo12_toml_head("tiny_logs") + searched)
+    assert main(["build", str(config), "-o", str(tmp_path / "tiny.npz")]) == 0
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert all(ELAPSED.match(line) for line in lines), lines
+    mlp = [line for line in lines if "MLP [4,4,1]" in line]
+    assert any("squared-error fit" in line for line in mlp) and mlp[-1].endswith("(done)"), mlp
+    fitted = next(i for i, line in enumerate(lines) if "mlp fitted in" in line)
+    assert "calibrating its offset (a search of the collision surface" in lines[fitted]
+    assert re.search(r"calibrated in \d+\.\d s: offset -?\d\.\d{4}, \d+ exact checks", lines[fitted + 1])

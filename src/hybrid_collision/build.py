@@ -121,7 +121,7 @@ def build_model(
             return train_pair(data, pair.approximator.method, pair.approximator.options, seed=seed,
                               oracle=oracle.in_collision if calibration_search else None, progress=show)
 
-        result = refit(dataset, show=bool(progress))
+        result = refit(dataset, show=progress)
         poses = reference_poses(robot, oracle.pair, states)
         entries = [check_pose(oracle.pair, result.approximator, oracle, p, pair.gains.d0) for p in poses]
         targets = [np.array(e["q"]) for e in entries if e["status"] == "called_colliding"]
@@ -158,6 +158,8 @@ def build_model(
                                                                    scheduler=scheduler)
         oracle = CollisionOracle(pair_from_config(robot, pair))
         signs = np.array(pair.mirror_signs, dtype=float)
+        _log(progress, f"{pair.name}: mirror of {pair.mirror_of}, calibrating its own offset"
+                       + (" (a search of the collision surface with the exact oracle)" if calibration_search else ""))
         result = recalibrate_mirrored(trained[pair.mirror_of], dataset, pair.mirror_signs,
                                       oracle=(lambda q, o=oracle, s=signs: o.in_collision(np.asarray(q) * s))
                                       if calibration_search else None,
@@ -173,7 +175,8 @@ def build_model(
                                     "sample_seconds": time.perf_counter() - t, "defaults": defaults[pair.name],
                                     "reference_poses": entries}
         info["reference_pose_warnings"] += _warn_poses(entries)
-        _log(progress, f"{pair.name}: mirror of {pair.mirror_of}, own offset {result.calibration.offset:.4f} rad")
+        _log(progress, f"{pair.name}: mirror of {pair.mirror_of}, own offset {result.calibration.offset:.4f} rad "
+                       f"({time.perf_counter() - t:.1f} s)")
     learned = []
     for pair in config.joint_space_pairs:
         signs = np.array(pair.mirror_signs, dtype=float) if pair.mirror_of else np.ones(len(pair.joints))

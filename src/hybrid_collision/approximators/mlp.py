@@ -9,7 +9,6 @@ CasADi expression are this module's own and exact for any depth.
 
 from __future__ import annotations
 
-import sys
 import warnings
 from typing import Any, Sequence
 
@@ -18,7 +17,6 @@ import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
 from threadpoolctl import threadpool_limits
-from tqdm.auto import tqdm
 
 from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
 from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
@@ -26,6 +24,7 @@ from hybrid_collision.approximators.network import mlp_forward
 from hybrid_collision.approximators.tangent_penalty import surface_tangents
 from hybrid_collision.approximators.training import subsample_saturated, surface_weights
 from hybrid_collision.errors import InputError, ModelFileError
+from hybrid_collision.logs import progress_bar
 from hybrid_collision.validation import as_finite_array, int_at_least, positive_int
 
 SELECTIONS = ("conservative", "rmse")
@@ -128,7 +127,8 @@ class MLPApproximator(Approximator):
         L-BFGS time and dilutes the surface emphasis: fewer samples train faster and lose less range
         (benchmarks/approximator_probe.md).
     chunk: L-BFGS iterations per warm-started ``MLPRegressor.fit`` call.
-    progress: show a tqdm bar on stderr.
+    progress: a tqdm bar on stderr (True), nothing (False), or None: a bar on a terminal and log lines
+        with the elapsed time and the time left elsewhere (:func:`~hybrid_collision.logs.progress_bar`).
 
     The defaults are the recipe measured best for the lost range of motion
     (benchmarks/approximator_probe.md); ``clip=None, surface_weight=None, tune_iter=0`` is the
@@ -169,7 +169,7 @@ class MLPApproximator(Approximator):
         refine_mode: str = "additive",
         max_samples: int | None = 50_000,
         chunk: int = 500,
-        progress: bool = False,
+        progress: bool | None = False,
     ):
         super().__init__(periodic=periodic, box=box)
         self.hidden = _hidden_tuple(hidden)
@@ -204,7 +204,7 @@ class MLPApproximator(Approximator):
             raise InputError(f"refine_mode must be 'multiplicative' or 'additive', got {refine_mode!r}")
         self.chunk = positive_int(chunk, "chunk")
         self.max_samples = None if max_samples is None else positive_int(max_samples, "max_samples (or None)")
-        self.progress = bool(progress)
+        self.progress = None if progress is None else bool(progress)
         if self.alpha < 0 or self.tol <= 0:
             raise InputError(f"need alpha ≥ 0 and tol > 0, got alpha={alpha!r}, tol={tol!r}")
         if self.refine_margin < 0 or self.refine_factor < 1:
@@ -292,19 +292,22 @@ class MLPApproximator(Approximator):
 
         best = None
         self.restart_scores_ = []
-        bar = tqdm(
+        bar = progress_bar(
+            self.progress,
+            f"MLP {self._arch_string(fm.n_features)}",
             total=(self.max_iter + self.refine_rounds * self._refine_iter
                    + sum(t.iterations for t in self.tunings)) * self.n_restarts,
-            desc=f"MLP {self._arch_string(fm.n_features)}",
-            disable=not self.progress,
-            file=sys.stderr,
-            leave=False,
+            unit="iterations",
         )
         # one BLAS thread: faster for these tiny matrices on a shared machine, and reproducible sums
         with bar, threadpool_limits(1):
             for r in range(self.n_restarts):
+                restart = f"restart {r + 1}/{self.n_restarts}, " if self.n_restarts > 1 else ""
+                bar.set_postfix_str(restart + "squared-error fit")
                 reg, n_iter = self._train_one(x[tr], y[tr], sw_tr, d[tr], (mu, sigma), self.seed + r, bar)
                 weights, biases = self._fold(reg, mu, sigma)
+                if any(stage.iterations for stage in self.tunings):
+                    bar.set_postfix_str(restart + "lost-range tuning")
                 weights, biases, n_tune = tune_lost_range(
                     weights, biases, x[tr], t[tr], d[tr], sw_tr, self.tunings, callback=lambda: bar.update(1),
                     tangents=tangents, threads=self.tune_threads,

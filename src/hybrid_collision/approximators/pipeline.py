@@ -12,6 +12,7 @@ come as ``calibration={...}`` or inside the options as ``options["calibration"]`
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -22,6 +23,7 @@ from hybrid_collision.approximators.io import _ensure_registered, make_approxima
 from hybrid_collision.approximators.metrics import Metrics, evaluate_metrics
 from hybrid_collision.errors import ConfigError, InputError
 from hybrid_collision.jointspace.grid import grid_points
+from hybrid_collision.logs import ProgressArg, report
 from hybrid_collision.validation import bool_list
 
 
@@ -122,7 +124,7 @@ def fit_dataset(
     *,
     oracle=None,
     seed: int = 0,
-    progress: bool = False,
+    progress: ProgressArg = False,
     timing: bool = True,
     calibration=None,
 ) -> TrainResult:
@@ -132,7 +134,8 @@ def fit_dataset(
 
     calibration: :class:`CalibrationSettings` or a dict of them (``margin``, ``safety``,
     ``search``, ``search_seeds``, …), merged over ``options["calibration"]``; an unknown key is a
-    :class:`ConfigError` that lists the valid ones.
+    :class:`ConfigError` that lists the valid ones. ``progress``: as in :mod:`hybrid_collision.logs`
+    (the MLP's bar takes True, False or None; a callable gets the step messages only).
     """
     _ensure_registered()
     if method not in REGISTRY:
@@ -144,8 +147,9 @@ def fit_dataset(
     if method in ("mlp", "svr"):
         options.setdefault("seed", seed)
     if method == "mlp":
-        options.setdefault("progress", progress)
+        options.setdefault("progress", progress if progress in (None, True, False) else None)
     approx = make_approximator(method, **options)
+    start = time.perf_counter()
     grid = getattr(dataset, "grid", None)
     if method == "fourier":
         if grid is None:
@@ -157,6 +161,12 @@ def fit_dataset(
                    surface=dataset.surface, surface_normal=dataset.surface_normal)
     else:
         approx.fit(np.asarray(dataset.q, dtype=np.float64), np.asarray(dataset.d, dtype=np.float64))
+    searched = oracle is not None and settings.search
+    report(progress, f"{method} fitted in {time.perf_counter() - start:.1f} s; calibrating its offset"
+                     + (" (a search of the collision surface with the exact oracle)" if searched else ""))
+    start = time.perf_counter()
     cal, settings = calibrate_on_dataset(approx, dataset, oracle=oracle, seed=seed, calibration=settings)
+    report(progress, f"calibrated in {time.perf_counter() - start:.1f} s: offset {cal.offset:.4f}"
+                     + (f", {cal.oracle_calls} exact checks" if searched else ""))
     metrics = grid_metrics(approx, grid, timing=timing) if grid is not None else None
     return TrainResult(approx, cal, metrics, settings)
