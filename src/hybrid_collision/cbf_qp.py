@@ -25,6 +25,8 @@ SOLVER_PACKAGES = {"daqp": "daqp", "quadprog": "quadprog", "proxsuite": "proxsui
 DEFAULT_SOLVER = "daqp"
 #: Stands for an infinite bound where a solver wants a number (DAQP's own DAQP_INF).
 _INF = 1e30
+#: Problem shapes (weights, bounds, rows) whose fixed data an adapter keeps.
+_CACHED_PROBLEMS = 64
 
 Solve = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
                  tuple["np.ndarray | None", bool]]
@@ -48,17 +50,25 @@ def make_solver(name: str) -> Solve:
 
 
 def _daqp(daqp) -> Solve:
-    # DAQP: min ½ xᵀHx + fᵀx, blower ≤ [x; A x] ≤ bupper (the first n bounds are simple bounds)
-    sense_of: dict[int, np.ndarray] = {}
+    # DAQP: min ½ xᵀHx + fᵀx, blower ≤ [x; A x] ≤ bupper (the first n bounds are simple bounds).
+    # A filter solves problems of a few sizes with the same weights and bounds at every step: H, the
+    # bound vectors and the constraint types are built once per (weights, bounds, rows) and only the
+    # rows' lower bounds are written per solve (inside a control loop each numpy call costs µs).
+    problems: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def solve(w, t, A, b, lo, hi):
         n, k = len(w), len(b)
-        sense = sense_of.get(n + k)
-        if sense is None:
-            sense = sense_of[n + k] = np.zeros(n + k, dtype=np.int32)
-        upper = np.concatenate([np.minimum(hi, _INF), np.full(k, _INF)])
-        lower = np.concatenate([np.maximum(lo, -_INF), b])
-        x, _, flag, _ = daqp.solve(np.diag(w), -w * t, np.ascontiguousarray(A), upper, lower, sense)
+        key = b"".join((w.tobytes(), lo.tobytes(), hi.tobytes(), k.to_bytes(4, "little")))
+        problem = problems.get(key)
+        if problem is None:
+            if len(problems) >= _CACHED_PROBLEMS:  # weights or bounds that change: do not grow
+                problems.clear()
+            upper = np.concatenate([np.minimum(hi, _INF), np.full(k, _INF)])
+            lower = np.concatenate([np.maximum(lo, -_INF), np.zeros(k)])
+            problem = problems[key] = (np.diag(w), upper, lower, np.zeros(n + k, dtype=np.int32))
+        H, upper, lower, sense = problem
+        lower[n:] = b
+        x, _, flag, _ = daqp.solve(H, -w * t, np.ascontiguousarray(A), upper, lower, sense)
         return (np.asarray(x), True) if flag in (1, 2) else (None, False)
 
     return solve
