@@ -501,7 +501,7 @@ def cmd_init(args) -> int:
 
 
 def _train_options(args) -> dict:
-    options: dict = {}
+    options: dict = {} if args.recipe is None else {"recipe": args.recipe}
     if args.method == "mlp":
         if args.architecture:
             options["architecture"] = args.architecture
@@ -520,6 +520,12 @@ def _train_options(args) -> dict:
     elif args.method == "fourier" and args.n_coefficients is not None:
         options["n_coefficients"] = args.n_coefficients
     return options
+
+
+def _recipes():
+    from hybrid_collision.approximators.recipes import recipes
+
+    return recipes().values()
 
 
 def _calibration_flags():
@@ -730,6 +736,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="approximator file to write (.npz)")
     p.add_argument("--hidden", type=int, nargs="+", metavar="N", help="mlp: hidden layer widths, e.g. 48 18")
     p.add_argument("--architecture", metavar="ARCH", help="mlp: the paper's notation, e.g. [4,8,1]")
+    p.add_argument("--recipe", metavar="NAME", help="a named recipe of options (the flags given win): "
+                   + "; ".join(f"{r.name} ({r.method}): {r.description}" for r in _recipes()))
     p.add_argument("--max-iter", type=int, help="mlp: L-BFGS iterations of the squared-error fit")
     p.add_argument("--tune-iter", type=int, nargs="+", metavar="N",
                    help="mlp: L-BFGS iterations of the lost-range tuning after the fit (default 2000; 0 = off; "

@@ -344,6 +344,10 @@ def _joint_space_pairs(items: list, defaults: Gains) -> tuple[JointSpacePairConf
         if method == "interval" and approx_table:
             raise ConfigError(f"{where}.approximator: the 'interval' method has no options, got "
                               f"{', '.join(sorted(approx_table))}; remove them")
+        if "recipe" in approx_table:
+            from hybrid_collision.approximators.recipes import get_recipe
+
+            get_recipe(approx_table["recipe"], method, f"{where}.approximator")
         if "calibration" in approx_table:
             from hybrid_collision.approximators.calibration import CalibrationSettings
 

@@ -82,10 +82,11 @@ def train_pair(dataset: JointSpaceDataset, method: str = "mlp", options: dict | 
     colliding bracket ends, the surface, and a search with the exact ``oracle`` if given) and
     score it on the dataset's held-out grid. ``calibration``: settings of the offset
     (:class:`~hybrid_collision.approximators.calibration.CalibrationSettings` keys; they may also
-    come as ``options["calibration"]``, the config's ``approximator.calibration`` table)."""
+    come as ``options["calibration"]``, the config's ``approximator.calibration`` table). ``options``
+    may name a ``recipe`` or an ``architecture`` (:func:`resolve_options`)."""
     seed = int_at_least(seed, "seed", 0)
-    return fit_dataset(dataset, method, options, oracle=oracle, seed=seed, progress=progress, timing=timing,
-                       calibration=calibration)
+    return fit_dataset(dataset, method, resolve_options(method, options), oracle=oracle, seed=seed,
+                       progress=progress, timing=timing, calibration=calibration)
 
 
 def recalibrate_mirrored(source_approximator, dataset: JointSpaceDataset, signs, *, oracle=None,
@@ -107,9 +108,12 @@ def recalibrate_mirrored(source_approximator, dataset: JointSpaceDataset, signs,
 
 
 def resolve_options(method: str, options: dict | None) -> dict:
-    """``train_pair`` options from user-level ones: ``architecture`` (``"[4,8,1]"``) → ``hidden``
+    """``train_pair`` options from user-level ones: a ``recipe`` → its options (those given win,
+    :mod:`~hybrid_collision.approximators.recipes`), ``architecture`` (``"[4,8,1]"``) → ``hidden``
     for the MLP; everything else passes through (the SVR's ``n_support`` is its own option)."""
-    opts = dict(options or {})
+    from hybrid_collision.approximators.recipes import apply_recipe
+
+    opts = apply_recipe(method, options)
     if method == "mlp" and "architecture" in opts:
         from hybrid_collision.approximators import parse_architecture
 

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hybrid_collision.approximators.recipes import apply_recipe
 from hybrid_collision.errors import ConfigError, HybridCollisionError
 from hybrid_collision.files import atomic_write_text, json_safe
 from hybrid_collision.logs import ProgressArg, report
@@ -90,28 +91,13 @@ PAIRS: dict[str, PairSpec] = {
     )
 }
 
-# The rows' recipes; what each one was measured to give is in benchmarks/approximator_probe.md.
-
-#: [4,20,1]: a sharp soft maximum (T = 0.5 mrad), the depth hinge and up to 16 000 tuning iterations carve the
-#: mesh's small free notches that the default tuning leaves filled in.
-NOTCH_TUNING = {"tune_temperature": 5e-4, "tune_depth_weight": 1000.0, "tune_iter": 16_000}
-#: 3-D Solo12: every free sample with dS < 0.5 rad in the lost-range term (default 0.1): the fits otherwise fill in
-#: free pockets deeper than 0.1 rad.
-WIDE_BAND = {"tune_band": 0.5}
-#: 3-D [6,18,1], full run only: the notch recipe with 8000 + 2000 + 2000 tuning iterations (L-BFGS restarted twice),
-#: the lost-sample threshold 8 mrad above the soft maximum, and every free sample in the lost-range terms (band 3 rad;
-#: the box's largest free dS is 1.9 rad): with band 0.5 and a margin the fit sinks below zero in free regions far
-#: from S, out of the terms' sight. Too slow for ``--quick``.
-LONG_NOTCH_TUNING = {**NOTCH_TUNING, "tune_iter": (8000, 2000, 2000), "tune_band": 3.0, "tune_margin": 0.008}
-
-#: 3-D [6,48,18,1], full run only: the tangent penalty (β = 1), which keeps a long tuning from rising between the
-#: surface samples, the lost-sample threshold 8 mrad above the soft maximum, and 8000 + 2000 tuning iterations
-#: (L-BFGS restarted once).
-TANGENT_TUNING = {"tune_iter": (8000, 2000), "tune_tangent_weight": 1.0, "tune_margin": 0.008}
-
-#: 2-D [4,8,1], full run only: the default tuning, L-BFGS restarted once (2000 + 2000 iterations), which makes the
-#: result less sensitive to the base fit's seed (a single L-BFGS path is sensitive to rounding).
-RESTARTED_TUNING = {"tune_iter": (2000, 2000)}
+# The rows' recipes are the package's named ones (hybrid_collision/approximators/recipes.toml, with why each);
+# what each was measured to give is in benchmarks/approximator_probe.md.
+NOTCH_TUNING = apply_recipe("mlp", {"recipe": "notch"})  # [4,20,1]
+WIDE_BAND = apply_recipe("mlp", {"recipe": "wide-band"})  # 3-D Solo12
+LONG_NOTCH_TUNING = apply_recipe("mlp", {"recipe": "long-notch"})  # 3-D [6,18,1], full run only
+TANGENT_TUNING = apply_recipe("mlp", {"recipe": "tangent"})  # 3-D [6,48,18,1], full run only
+RESTARTED_TUNING = apply_recipe("mlp", {"recipe": "restarted"})  # 2-D [4,8,1], full run only
 
 ROWS: tuple[RowSpec, ...] = (
     RowSpec("solo12_2d", "svr", "313 SV", {"n_train": 2000, "n_support": 313}, figure="fig6"),
