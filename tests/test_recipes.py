@@ -73,3 +73,24 @@ def test_bad_recipe_files_are_refused():
         _parse({"a": {"method": "mlp", "tune_iter": 5}}, "x.toml")
     with pytest.raises(ConfigError, match=r"recipe 'a' \(svr\) is based on 'b' \(mlp\)"):
         _parse({"a": {"method": "svr", "base": "b"}, "b": {"method": "mlp"}}, "x.toml")
+
+
+def test_the_tuning_settings_are_one_table():
+    """LostRangeTuning's fields give the MLP's tune_* defaults and train's --tune-* flags (and their help)."""
+    import inspect
+    from dataclasses import fields
+
+    from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning
+    from hybrid_collision.approximators.mlp import MLPApproximator
+
+    defaults = {k: p.default for k, p in inspect.signature(MLPApproximator.__init__).parameters.items()}
+    parser = build_parser()
+    train = next(a for a in parser._subparsers._group_actions[0].choices.values() if a.prog.endswith(" train"))
+    flags = {a.dest: a for a in train._actions}
+    for f in fields(LostRangeTuning):
+        name = "tune_" + ("iter" if f.name == "iterations" else f.name)
+        assert defaults[name] == f.default, name
+        assert flags[name].help.endswith(f"{f.metadata['help']} (default {f.default})"), name
+    args = parser.parse_args(["train", "ds.npz", "--method", "mlp", "-o", "a.npz", "--tune-softness", "0.01",
+                              "--tune-weight", "2"])
+    assert _train_options(args) == {"tune_softness": 0.01, "tune_weight": 2.0}

@@ -507,8 +507,8 @@ def _train_options(args) -> dict:
             options["architecture"] = args.architecture
         elif args.hidden:
             options["hidden"] = args.hidden
-        for key in ("max_iter", "tune_iter", "tune_temperature", "tune_depth_weight", "tune_band",
-                    "tune_tangent_weight", "tune_margin", "tune_threads", "n_restarts", "max_samples"):
+        for key in ("max_iter", *(kw["dest"] for _, kw in _tuning_flags()), "tune_threads", "n_restarts",
+                    "max_samples"):
             if getattr(args, key) is not None:
                 options[key] = getattr(args, key)
     elif args.method == "svr":
@@ -526,6 +526,27 @@ def _recipes():
     from hybrid_collision.approximators.recipes import recipes
 
     return recipes().values()
+
+
+def _tuning_flags():
+    """(flag, argparse keywords) of every lost-range tuning setting, from :class:`LostRangeTuning` — its
+    names, types, defaults and help: ``--tune-iter`` (its ``iterations``, one count per L-BFGS run) and
+    ``--tune-<setting>``, the MLP's ``tune_*`` parameters."""
+    from dataclasses import fields
+
+    from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning
+
+    out = []
+    for f in fields(LostRangeTuning):
+        name = "iter" if f.name == "iterations" else f.name
+        kw = {"type": int if f.name == "iterations" else float, "dest": "tune_" + name,
+              "help": f"mlp: {f.metadata['help']} (default {f.default})"}
+        if f.name == "iterations":
+            kw.update(nargs="+", metavar="N")
+        else:
+            kw["metavar"] = name.split("_")[-1].upper()
+        out.append(("--tune-" + name.replace("_", "-"), kw))
+    return out
 
 
 def _calibration_flags():
@@ -739,21 +760,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--recipe", metavar="NAME", help="a named recipe of options (the flags given win): "
                    + "; ".join(f"{r.name} ({r.method}): {r.description}" for r in _recipes()))
     p.add_argument("--max-iter", type=int, help="mlp: L-BFGS iterations of the squared-error fit")
-    p.add_argument("--tune-iter", type=int, nargs="+", metavar="N",
-                   help="mlp: L-BFGS iterations of the lost-range tuning after the fit (default 2000; 0 = off; "
-                        "several: restarted runs one after the other, e.g. 8000 2000)")
-    p.add_argument("--tune-temperature", type=float,
-                   help="mlp: soft-max temperature of the tuning, rad (default 0.002; table1's [4,20,1]: 0.0005)")
-    p.add_argument("--tune-depth-weight", type=float,
-                   help="mlp: weight of the tuning's hinge on deeply lost free samples (default 0; [4,20,1]: 1000)")
-    p.add_argument("--tune-band", type=float,
-                   help="mlp: free samples with dS below this enter the tuning, rad (default 0.1; "
-                        "table1 3-D Solo12: 0.5, or 3 = every free sample, with --tune-margin)")
-    p.add_argument("--tune-tangent-weight", type=float,
-                   help="mlp: weight of the tuning's penalty on the fit's slope along the collision surface (default 0)")
-    p.add_argument("--tune-margin", type=float,
-                   help="mlp: height of the tuning's lost-sample threshold above the soft maximum, rad (default 0; "
-                        "3-D [6,48,18,1]: 0.008)")
+    for flag, kw in _tuning_flags():
+        p.add_argument(flag, **kw)
     p.add_argument("--tune-threads", type=int,
                    help="mlp: threads of the tuning (default 1; the same model for any number)")
     p.add_argument("--n-restarts", type=int, help="mlp: independent initialisations, best by lost-range proxy")

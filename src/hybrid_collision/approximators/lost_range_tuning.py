@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from concurrent.futures import Executor, ThreadPoolExecutor
 from contextlib import nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
@@ -41,15 +41,26 @@ from hybrid_collision.validation import int_at_least, is_finite_real, positive_i
 class LostRangeTuning:
     """Settings of :func:`tune_lost_range` (radians for the joint-space distance)."""
 
-    iterations: int = 2000  # L-BFGS iterations (0 = no tuning)
-    weight: float = 1.0  # λ: weight of the lost-range term against the squared error
-    softness: float = 0.005  # s: width of the logistic step counting a free sample as lost
-    temperature: float = 0.002  # T: of the soft maximum over the colliding samples
-    band: float = 0.1  # free samples with d < band enter the lost-range terms; the squared error alone holds
-    # the rest (a band above the largest free d takes every free sample; benchmarks/approximator_probe.md)
-    depth_weight: float = 0.0  # μ: weight of the soft hinge on how far a free sample lies below τ
-    tangent_weight: float = 0.0  # β: weight of the fit's squared derivative along S (needs surface samples)
-    margin: float = 0.0  # m: the count and hinge threshold's height above the soft maximum τ
+    # One table for the tuning's settings: the MLP's ``tune_*`` parameters and the ``--tune-*`` flags of
+    # ``hybrid-collision train`` are made from these fields and their help.
+    iterations: int = field(default=2000, metadata={"help": "L-BFGS iterations of the lost-range tuning after the "
+                                                           "fit (0 = off; several: restarted runs one after the "
+                                                           "other, e.g. 8000 2000)"})
+    weight: float = field(default=1.0, metadata={"help": "λ: weight of the lost-range count against the squared "
+                                                         "error"})
+    softness: float = field(default=0.005, metadata={"help": "s: width of the logistic step counting a free sample "
+                                                             "as lost (rad)"})
+    temperature: float = field(default=0.002, metadata={"help": "T: temperature of the soft maximum over the "
+                                                                "colliding samples (rad)"})
+    band: float = field(default=0.1, metadata={"help": "free samples with dS below this enter the lost-range terms "
+                                                       "(rad; above the largest free dS: every free sample); the "
+                                                       "squared error alone holds the rest"})
+    depth_weight: float = field(default=0.0, metadata={"help": "μ: weight of the soft hinge on how far a free sample "
+                                                               "lies below the soft maximum"})
+    tangent_weight: float = field(default=0.0, metadata={"help": "β: weight of the fit's squared slope along the "
+                                                                 "collision surface (needs surface samples)"})
+    margin: float = field(default=0.0, metadata={"help": "m: height of the lost-sample threshold above the soft "
+                                                         "maximum (rad)"})
 
     def __post_init__(self) -> None:
         int_at_least(self.iterations, "lost-range tuning iterations", 0)
