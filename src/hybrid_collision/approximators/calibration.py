@@ -415,7 +415,10 @@ def calibrate_offset(
         of S at ``max_search_radius`` spacing; the offset is the highest value found
         + 2 ‖∇f‖ · tolerance, never below the plain shift. search_children, search_iterations:
         the search's budget (``children``, ``iterations`` of :func:`search_surface_max`).
-    See :class:`CalibrationSettings` for these settings as one validated table.
+    See :class:`CalibrationSettings` for these settings as one validated table. Made of the
+    strategies below: the inputs and the terms they share, computed once (:class:`CalibrationProblem`),
+    one bound (:data:`BOUNDS`: :class:`PlainShift`, :class:`IsotropicBound`, :class:`TangentBound`),
+    then, with an oracle, :class:`SurfaceSearch`.
     """
     fm = approx._require_fitted()
     k = fm.n_dims
@@ -442,87 +445,176 @@ def calibrate_offset(
         if d_collide.shape != (len(q),):
             raise InputError(f"d_collide must have one dS per row of q_collide ({len(q)}), got {d_collide.shape}")
 
-    torus = _Torus(fm.periodic, fm.box)
-    pts = q if s is None else np.vstack([q, s])
-    raw = approx.predict_raw(pts)
-    base = float(raw.max())
-    offset = base
-    r = np.zeros(1)
-    tangent_max = float("nan")
-    calls, n_points = 0, len(pts)
-    if margin == "isotropic":
-        r = np.full(len(pts), float(spacing)) if spacing is not None else local_spacing(pts, fm.periodic, fm.box)
-        offset = float(np.max(raw + safety * np.linalg.norm(approx.gradient(pts), axis=-1) * r))
-    if s is not None and len(s) > 0:
-        tol_s = np.full(len(s), float(surface_tolerance))
-        if surface_normal is None:
-            normal = pca_normals(s, fm.periodic, fm.box, tol_s) if k > 1 else np.ones((len(s), 1))
-        else:
-            normal = as_finite_array(surface_normal, "surface_normal", k).reshape(-1, k)
-            if normal.shape != s.shape:
-                raise InputError(f"surface_normal must have the shape of surface {s.shape}, got {normal.shape}")
-            normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-300)
-        # an empty tangent cone is charged at least the resolution of the colliding samples
-        fallback = float(np.median(local_spacing(q, fm.periodic, fm.box))) if len(q) > 2 * k else 0.0
-        raw_s, tangent, r_s, grad_s = _tangent_terms(approx, s, normal, torus, spacing, k, fallback, tol_s)
-        tangent_max = float(tangent.max())
-        inner = approx.predict_raw(q) if len(q) else np.full(1, -np.inf)
-        flat = np.zeros(0, dtype=np.int64)
-        r_q = np.zeros(len(q))
-        if margin == "tangent" and d_collide is not None and len(q) > 1:
-            r_q = np.full(len(q), float(spacing)) if spacing is not None else local_spacing(q, fm.periodic, fm.box)
-            deep = np.flatnonzero(np.abs(d_collide) > r_q)
-            flat = deep[np.linalg.norm(approx.gradient(q[deep]), axis=-1) < 0.5]
-        if margin == "tangent":
-            r = r_s
-            charged = inner.copy()
-            charged[flat] += safety * 0.5 * r_q[flat]
-            bound = _surface_bound(raw_s, tangent, r_s, grad_s, tol_s, safety)
-            offset = float(max(charged.max(), bound.max()))
-        if oracle is not None and search_seeds > 0 and margin != "none":
-            # seeds: every sample whose first-order bound exceeds the plain shift (a higher value
-            # may hide there), the highest samples, and a covering of S
-            bound_s = _surface_bound(raw_s, tangent, r_s, grad_s, tol_s, 1.0)
-            loose = np.flatnonzero(bound_s > base)
-            loose = loose[np.argsort(bound_s[loose])[::-1][:max_search_seeds]]
-            pick = np.unique(np.concatenate([loose, np.argsort(raw_s)[::-1][:search_seeds]]))
-            radius = np.clip(r_s[pick], 4 * tolerance, max_search_radius)
-            # features of f narrower than the sampling gaps leave no first-order trace in the samples
-            cover = thin(s, max_search_radius, fm.periodic, fm.box, order=np.argsort(raw_s)[::-1])
-            cover = np.setdiff1d(cover, pick)
-            pick = np.concatenate([pick, cover])
-            radius = np.concatenate([radius, np.full(len(cover), max_search_radius)])
-            found = search_surface_max(approx, s[pick], radius, oracle, tolerance=tolerance, seed=seed,
-                                       seed_normals=normal[pick], children=search_children,
-                                       iterations=search_iterations)
-            calls = found.oracle_calls
-            n_points += len(found.colliding)
-            # the colliding end is within `tolerance` of S; a point of S next to it may be higher by
-            # ‖∇f‖ · tolerance — charged twice
-            offset = max(found.value, base) + 2.0 * found.gradient_norm * tolerance
-            # plateaus inside the collision region: search there too where the charge could matter
-            hot = flat[inner[flat] + 0.5 * r_q[flat] > offset]
-            if hot.size:
-                deep_found = search_surface_max(approx, q[hot], r_q[hot], oracle, tolerance=tolerance,
-                                                seed=seed + 1, on_surface=False, children=search_children,
-                                                iterations=search_iterations)
-                calls += deep_found.oracle_calls
-                offset = max(offset, deep_found.value + deep_found.gradient_norm * tolerance)
-            offset = float(max(offset, inner.max()))
-            margin = margin + "+search"
+    problem = _calibration_problem(approx, q, s, surface_normal, d_collide, safety, spacing, surface_tolerance,
+                                   margin == "tangent")
+    offset, r = BOUNDS[margin].offset(problem)
+    calls, n_points = 0, len(problem.points)
+    if oracle is not None and search_seeds > 0 and margin != "none" and problem.surface is not None:
+        search = SurfaceSearch(search_seeds, max_search_seeds, max_search_radius, tolerance, search_children,
+                               search_iterations, seed)
+        offset, calls, found = search.offset(problem, oracle)
+        n_points += found
+        margin = margin + "+search"
     if apply:
         approx.offset = offset
     return Calibration(
         offset=offset,
-        base_offset=base,
-        margin=offset - base,
+        base_offset=problem.base,
+        margin=offset - problem.base,
         margin_kind=margin,
         safety=float(safety),
         n_points=int(n_points),
         median_spacing=float(np.median(r)) if margin != "none" else 0.0,
-        max_tangent_gradient=tangent_max,
+        max_tangent_gradient=float(problem.tangent.max()) if problem.surface is not None else float("nan"),
         oracle_calls=int(calls),
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# the strategies of calibrate_offset: one bound (plain shift, isotropic, tangent), then the search
+
+
+@dataclass
+class CalibrationProblem:
+    """A fit and its calibration points, with the terms the strategies read, each computed once:
+    f at the colliding points and surface samples, and at the samples its tangential and full
+    gradients, tangent gaps and bisection tolerances; the interior term's deep flat samples."""
+
+    approx: Approximator
+    torus: _Torus
+    q: np.ndarray  # colliding configurations (N, k)
+    points: np.ndarray  # q, then the surface samples
+    raw: np.ndarray  # f at points
+    base: float  # max raw: the paper's plain shift
+    safety: float
+    spacing: float | None
+    surface: np.ndarray | None = None  # (M, k), None without samples
+    normal: np.ndarray | None = None
+    tol_s: np.ndarray | None = None
+    raw_s: np.ndarray | None = None
+    tangent: np.ndarray | None = None  # ‖∇_t f(s)‖
+    r_s: np.ndarray | None = None  # tangent gaps
+    grad_s: np.ndarray | None = None  # ‖∇f(s)‖
+    inner: np.ndarray | None = None  # f at q (−inf without colliding points)
+    flat: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # deep samples on a plateau
+    r_q: np.ndarray | None = None  # spacing of q (the interior term)
+
+
+def _calibration_problem(approx, q, s, surface_normal, d_collide, safety, spacing, surface_tolerance,
+                         interior: bool) -> CalibrationProblem:
+    fm = approx.features_
+    k = fm.n_dims
+    torus = _Torus(fm.periodic, fm.box)
+    pts = q if s is None else np.vstack([q, s])
+    raw = approx.predict_raw(pts)
+    problem = CalibrationProblem(approx, torus, q, pts, raw, float(raw.max()), float(safety), spacing)
+    if s is None or len(s) == 0:
+        return problem
+    tol_s = np.full(len(s), float(surface_tolerance))
+    if surface_normal is None:
+        normal = pca_normals(s, fm.periodic, fm.box, tol_s) if k > 1 else np.ones((len(s), 1))
+    else:
+        normal = as_finite_array(surface_normal, "surface_normal", k).reshape(-1, k)
+        if normal.shape != s.shape:
+            raise InputError(f"surface_normal must have the shape of surface {s.shape}, got {normal.shape}")
+        normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-300)
+    # an empty tangent cone is charged at least the resolution of the colliding samples
+    fallback = float(np.median(local_spacing(q, fm.periodic, fm.box))) if len(q) > 2 * k else 0.0
+    raw_s, tangent, r_s, grad_s = _tangent_terms(approx, s, normal, torus, spacing, k, fallback, tol_s)
+    inner = approx.predict_raw(q) if len(q) else np.full(1, -np.inf)
+    flat = np.zeros(0, dtype=np.int64)
+    r_q = np.zeros(len(q))
+    if interior and d_collide is not None and len(q) > 1:
+        r_q = np.full(len(q), float(spacing)) if spacing is not None else local_spacing(q, fm.periodic, fm.box)
+        deep = np.flatnonzero(np.abs(d_collide) > r_q)
+        flat = deep[np.linalg.norm(approx.gradient(q[deep]), axis=-1) < 0.5]
+    problem.surface, problem.normal, problem.tol_s = s, normal, tol_s
+    problem.raw_s, problem.tangent, problem.r_s, problem.grad_s = raw_s, tangent, r_s, grad_s
+    problem.inner, problem.flat, problem.r_q = inner, flat, r_q
+    return problem
+
+
+class PlainShift:
+    """The paper's shift (margin ``"none"``): the largest f over the colliding points and samples."""
+
+    def offset(self, problem: CalibrationProblem) -> tuple[float, np.ndarray]:
+        """(offset, the spacings it charged: none)."""
+        return problem.base, np.zeros(1)
+
+
+class IsotropicBound:
+    """``max_i f(q_i) + safety · ‖∇f(q_i)‖ · r_i`` over all calibration points (module doc)."""
+
+    def offset(self, problem: CalibrationProblem) -> tuple[float, np.ndarray]:
+        fm = problem.approx.features_
+        pts = problem.points
+        r = (np.full(len(pts), float(problem.spacing)) if problem.spacing is not None
+             else local_spacing(pts, fm.periodic, fm.box))
+        return float(np.max(problem.raw + problem.safety * np.linalg.norm(problem.approx.gradient(pts), axis=-1) * r)), r
+
+
+class TangentBound:
+    """The first-order bound along S from the surface samples, and the interior term (module doc)."""
+
+    def offset(self, problem: CalibrationProblem) -> tuple[float, np.ndarray]:
+        p = problem
+        charged = p.inner.copy()
+        charged[p.flat] += p.safety * 0.5 * p.r_q[p.flat]
+        bound = _surface_bound(p.raw_s, p.tangent, p.r_s, p.grad_s, p.tol_s, p.safety)
+        return float(max(charged.max(), bound.max())), p.r_s
+
+
+#: The bound of each ``margin`` (``"auto"`` is resolved to tangent or isotropic before).
+BOUNDS = {"none": PlainShift(), "isotropic": IsotropicBound(), "tangent": TangentBound()}
+
+
+@dataclass(frozen=True)
+class SurfaceSearch:
+    """The maximum of f over S found with the exact oracle (:func:`search_surface_max`): seeded at
+    every sample whose first-order bound exceeds the plain shift (at most ``max_seeds``, loosest
+    first), the ``seeds`` highest samples and a covering of S at ``max_radius``; the plateaus of the
+    interior term searched inside the collision region where their charge could matter."""
+
+    seeds: int = 32
+    max_seeds: int = 128
+    max_radius: float = 0.1
+    tolerance: float = 1e-4
+    children: int = 4
+    iterations: int = 40
+    seed: int = 0
+
+    def offset(self, problem: CalibrationProblem, oracle) -> tuple[float, int, int]:
+        """(offset, oracle calls, colliding points found)."""
+        p, approx = problem, problem.approx
+        fm = approx.features_
+        s, base = p.surface, p.base
+        # seeds: every sample whose first-order bound exceeds the plain shift (a higher value
+        # may hide there), the highest samples, and a covering of S
+        bound_s = _surface_bound(p.raw_s, p.tangent, p.r_s, p.grad_s, p.tol_s, 1.0)
+        loose = np.flatnonzero(bound_s > base)
+        loose = loose[np.argsort(bound_s[loose])[::-1][:self.max_seeds]]
+        pick = np.unique(np.concatenate([loose, np.argsort(p.raw_s)[::-1][:self.seeds]]))
+        radius = np.clip(p.r_s[pick], 4 * self.tolerance, self.max_radius)
+        # features of f narrower than the sampling gaps leave no first-order trace in the samples
+        cover = thin(s, self.max_radius, fm.periodic, fm.box, order=np.argsort(p.raw_s)[::-1])
+        cover = np.setdiff1d(cover, pick)
+        pick = np.concatenate([pick, cover])
+        radius = np.concatenate([radius, np.full(len(cover), self.max_radius)])
+        found = search_surface_max(approx, s[pick], radius, oracle, tolerance=self.tolerance, seed=self.seed,
+                                   seed_normals=p.normal[pick], children=self.children, iterations=self.iterations)
+        calls = found.oracle_calls
+        # the colliding end is within `tolerance` of S; a point of S next to it may be higher by
+        # ‖∇f‖ · tolerance — charged twice
+        offset = max(found.value, base) + 2.0 * found.gradient_norm * self.tolerance
+        # plateaus inside the collision region: search there too where the charge could matter
+        hot = p.flat[p.inner[p.flat] + 0.5 * p.r_q[p.flat] > offset]
+        if hot.size:
+            deep_found = search_surface_max(approx, p.q[hot], p.r_q[hot], oracle, tolerance=self.tolerance,
+                                            seed=self.seed + 1, on_surface=False, children=self.children,
+                                            iterations=self.iterations)
+            calls += deep_found.oracle_calls
+            offset = max(offset, deep_found.value + deep_found.gradient_norm * self.tolerance)
+        return float(max(offset, p.inner.max())), int(calls), len(found.colliding)
 
 
 @dataclass(frozen=True)
