@@ -175,7 +175,11 @@ def train_file(
     seed = int_at_least(seed, "seed", 0)
     path = Path(dataset_path)
     dataset = load_dataset(path)
-    if dataset.grid is None and method == "fourier":
+    from hybrid_collision.approximators.base import REGISTRY
+    from hybrid_collision.approximators.io import _ensure_registered
+
+    _ensure_registered()
+    if dataset.grid is None and method in REGISTRY and REGISTRY[method].needs_grid:
         raise InputError(
             f"dataset {str(path)!r} has no grid: the fourier approximator is the FFT of dS on a regular grid. "
             "Re-sample it with a grid (`hybrid-collision sample … --grid N`), or use --method mlp|svr"
@@ -208,9 +212,7 @@ def train_file(
         "calibration": result.calibration.to_dict(),
         "calibration_settings": settings.to_dict(),
     }
-    if approx.method == "svr":
-        summary["n_support"] = int(approx.n_support_)
-        summary["epsilon"] = float(approx.epsilon_)
+    summary.update(approx.fit_summary())
     if result.metrics is not None:
         m = result.metrics.to_dict()
         summary.update({k: m[k] for k in ("rmse", "false_negatives", "lost_range_pct")})

@@ -77,6 +77,18 @@ class Approximator(ABC):
         """A new, unfitted approximator with the same hyper-parameters."""
         return type(self)(**self.get_params())
 
+    #: True when :meth:`fit_dataset` needs the dataset's regular grid (the Fourier method).
+    needs_grid = False
+
+    def fit_dataset(self, dataset) -> "Approximator":
+        """Fit on a joint-space dataset (its ``q`` and ``d``; a method may use more of it: the
+        Fourier method its grid, the MLP its surface samples). The one fit every pipeline calls."""
+        return self.fit(np.asarray(dataset.q, dtype=np.float64), np.asarray(dataset.d, dtype=np.float64))
+
+    def fit_summary(self) -> dict:
+        """What the fit chose, beyond its parameters (the SVR: its support vectors), for reports."""
+        return {}
+
     # -- fitted state ---------------------------------------------------------------------
     @property
     def is_fitted(self) -> bool:

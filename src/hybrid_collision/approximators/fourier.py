@@ -71,6 +71,15 @@ class FourierApproximator(Approximator):
         self.grid_shape_ = tuple(int(n) for n in values.shape)
         return self
 
+    needs_grid = True
+
+    def fit_dataset(self, dataset) -> "FourierApproximator":
+        """Fit on the dataset's grid (:meth:`fit_grid`)."""
+        grid = getattr(dataset, "grid", None)
+        if grid is None:
+            raise InputError("the Fourier approximator needs the dataset's grid: sample it with a grid")
+        return self.fit_grid(np.asarray(grid.d, dtype=np.float64), origin=[float(a[0]) for a in grid.axes])
+
     def fit(self, q, d, sample_weight=None) -> "FourierApproximator":
         """Fit on grid-ordered samples: ``q`` (N, k) must be a full regular grid of step 2π/n_j
         along each axis (any row order); see :meth:`fit_grid` for the array form."""

@@ -327,6 +327,13 @@ class MLPApproximator(Approximator):
         _, self.weights_, self.biases_, self.n_iter_ = best
         return self
 
+    def fit_dataset(self, dataset) -> "MLPApproximator":
+        """Fit on the dataset's samples, and its surface samples and normals for the tangent penalty."""
+        q, d = np.asarray(dataset.q, dtype=np.float64), np.asarray(dataset.d, dtype=np.float64)
+        if self.tune_tangent_weight > 0:
+            return self.fit(q, d, surface=dataset.surface, surface_normal=dataset.surface_normal)
+        return self.fit(q, d)
+
     def _train_one(self, x, y, sample_weight, d, scale, seed, bar) -> tuple[MLPRegressor, int]:
         reg = MLPRegressor(
             hidden_layer_sizes=self.hidden,

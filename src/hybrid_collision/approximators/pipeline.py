@@ -21,7 +21,7 @@ from hybrid_collision.approximators.base import REGISTRY, Approximator
 from hybrid_collision.approximators.calibration import Calibration, CalibrationSettings, calibrate_offset
 from hybrid_collision.approximators.io import _ensure_registered, make_approximator
 from hybrid_collision.approximators.metrics import Metrics, evaluate_metrics
-from hybrid_collision.errors import ConfigError, InputError
+from hybrid_collision.errors import ConfigError
 from hybrid_collision.jointspace.grid import grid_points
 from hybrid_collision.logs import ProgressArg, report
 from hybrid_collision.validation import bool_list
@@ -144,23 +144,15 @@ def fit_dataset(
     box, periodic = _box_periodic(dataset)
     options.setdefault("box", box)
     options.setdefault("periodic", periodic)
-    if method in ("mlp", "svr"):
+    params = REGISTRY[method]._param_names()
+    if "seed" in params:
         options.setdefault("seed", seed)
-    if method == "mlp":
+    if "progress" in params:
         options.setdefault("progress", progress if progress in (None, True, False) else None)
     approx = make_approximator(method, **options)
     start = time.perf_counter()
+    approx.fit_dataset(dataset)
     grid = getattr(dataset, "grid", None)
-    if method == "fourier":
-        if grid is None:
-            raise InputError("the Fourier approximator needs the dataset's grid: sample it with a grid")
-        origin = [float(a[0]) for a in grid.axes]
-        approx.fit_grid(np.asarray(grid.d, dtype=np.float64), origin=origin)
-    elif method == "mlp" and approx.tune_tangent_weight > 0:
-        approx.fit(np.asarray(dataset.q, dtype=np.float64), np.asarray(dataset.d, dtype=np.float64),
-                   surface=dataset.surface, surface_normal=dataset.surface_normal)
-    else:
-        approx.fit(np.asarray(dataset.q, dtype=np.float64), np.asarray(dataset.d, dtype=np.float64))
     searched = oracle is not None and settings.search
     report(progress, f"{method} fitted in {time.perf_counter() - start:.1f} s; calibrating its offset"
                      + (" (a search of the collision surface with the exact oracle)" if searched else ""))

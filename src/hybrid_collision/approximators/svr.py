@@ -62,7 +62,7 @@ class SVRApproximator(Approximator):
         n_support_max_fits: int = 20,
         periodic=None,
         box=None,
-        progress: bool = False,
+        progress: bool | None = False,
     ):
         super().__init__(periodic=periodic, box=box)
         self.C = float(C)
@@ -72,7 +72,7 @@ class SVRApproximator(Approximator):
         self.clip = None if clip is None else clip_pair(clip)
         self.seed = int(seed)
         self.tol = float(tol)
-        self.progress = bool(progress)
+        self.progress = None if progress is None else bool(progress)
         if not (self.C > 0 and self.epsilon >= 0 and self.tol > 0):
             raise InputError(f"need C > 0, epsilon ≥ 0, tol > 0; got C={C!r}, epsilon={epsilon!r}, tol={tol!r}")
         if isinstance(self.gamma, str) and self.gamma not in ("scale", "auto"):
@@ -95,6 +95,9 @@ class SVRApproximator(Approximator):
     def target(self, d: np.ndarray) -> np.ndarray:
         """The training target: ``d``, saturated by ``clip`` if set."""
         return clip_target(d, self.clip)
+
+    def fit_summary(self) -> dict:
+        return {"n_support": int(self.n_support_), "epsilon": float(self.epsilon_)}
 
     def fit(self, q, d, sample_weight=None) -> "SVRApproximator":
         """Fit on ``q`` (N, k), ``d`` (N,); uses a seeded subsample of ``n_train`` rows (and, with
