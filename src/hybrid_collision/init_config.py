@@ -62,7 +62,7 @@ DEFAULT_SAMPLES = 3000
 #: in at least this share of the sampled configurations where its meshes are free: a few times what
 #: its distance loses at init's sizes, so a learned pair is chosen where it saves range (1 joint: the
 #: exact interval distance, < 1 %; 2 joints: 0–2 % of the grid on solo12, panda, go1 and g1; 3 joints
-#: at init's modest sizes 2–9 %; benchmarks/robot_coverage.md).
+#: 2–4.4 % at init's sizes; benchmarks/robot_coverage.md).
 LOST_RANGE_THRESHOLDS = {1: 0.03, 2: 0.03, 3: 0.10}
 #: Capsules per body ``init`` may fit (``fit_body_capsules``): a pair of bodies with k_A and k_B
 #: capsules is k_A·k_B rows of the model.
@@ -77,17 +77,19 @@ INIT_MIN_SAVING = 0.05
 #: Joint-space sampling sizes init writes, by the number of joints. One joint: the exact interval
 #: distance needs only the intervals' ends. Two joints: the built-in configs' sizes (about a minute
 #: of training per network on 2 cores; the grid lost range of panda's link5–link7 pair fell from
-#: 2.4 % at 5000 / 1000 / 60 with short training to 0.9 %). Three joints: modest sizes, so that a
-#: build takes minutes; :data:`PRODUCTION_SIZES` is what to raise them to for a production model.
+#: 2.4 % at 5000 / 1000 / 60 with short training to 0.9 %). Three joints: sizes that keep a build
+#: within minutes (Solo12's base vs lower legs lose 3.9–4.4 % of their grid at 30 000 / 6 000 / 30,
+#: 8.7 % at 10 000 / 2 000 / 24; the whole Solo12 build 499 s against 297 s, benchmarks/robot_coverage.md);
+#: :data:`PRODUCTION_SIZES` is what to raise them to for a production model.
 INIT_SIZES = {1: {"n_random": 2000, "n_surface": 200, "grid": 2000},
               2: {"n_random": 20000, "n_surface": 4000, "grid": 200},
-              3: {"n_random": 10000, "n_surface": 2000, "grid": 24}}
+              3: {"n_random": 30000, "n_surface": 6000, "grid": 30}}
 PRODUCTION_SIZES = {2: {"n_random": 20000, "n_surface": 4000, "grid": 200},
                     3: {"n_random": 100000, "n_surface": 20000, "grid": 60}}
 HIDDEN = {2: [8], 3: [18]}
 #: Training options init writes by the number of joints: the approximator's defaults (max_iter 3000,
-#: tune_iter 2000) for two joints, shorter for three (a quick build).
-INIT_TRAINING = {2: "", 3: "max_iter = 1000, tune_iter = 500"}
+#: tune_iter 2000) for two joints, shorter for three (most of a 3-D build is its calibration anyway).
+INIT_TRAINING = {2: "", 3: "max_iter = 2000, tune_iter = 1000"}
 
 
 @dataclass
