@@ -1051,7 +1051,8 @@ def init_config(robot, output=None, *, srdf=None, package_dirs=None, samples: in
     counts = {body: {"count": len(capsules[body]), "volume_saved_pct": 100 * savings[body]}
               for body in dict.fromkeys(in_pairs) if body in savings}
     text = _render(rob, label, source, out_dir, capsule_pairs, joint_pairs, skipped, samples, seed,
-                   _threshold_text(thresholds), srdf_used, out_path.name if out_path is not None else f"{label}.toml", counts)
+                   _threshold_text(thresholds), srdf_used,
+                   out_path.name if out_path is not None else f"{label}.toml", counts)
     result = InitResult(path=str(out_path) if out_path is not None else None, robot=label, text=text,
                         capsule_pairs=capsule_pairs, joint_space_pairs=joint_pairs, skipped=skipped,
                         samples=samples, seed=int(seed), exact_checks=exact, mirror_seconds=mirror_seconds,

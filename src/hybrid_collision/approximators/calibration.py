@@ -550,7 +550,8 @@ class IsotropicBound:
         pts = problem.points
         r = (np.full(len(pts), float(problem.spacing)) if problem.spacing is not None
              else local_spacing(pts, fm.periodic, fm.box))
-        return float(np.max(problem.raw + problem.safety * np.linalg.norm(problem.approx.gradient(pts), axis=-1) * r)), r
+        gradient = np.linalg.norm(problem.approx.gradient(pts), axis=-1)
+        return float(np.max(problem.raw + problem.safety * gradient * r)), r
 
 
 class TangentBound:

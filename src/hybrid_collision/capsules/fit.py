@@ -386,12 +386,12 @@ def _geometry_groups(pieces: list[np.ndarray]) -> dict[int, tuple[list[np.ndarra
     return out
 
 
-def _greedy_fits(vertices, max_count: int):
+def _greedy_fits(pieces: list[np.ndarray], max_count: int):
     """Yield the capsules for k = 1, 2, …, max_count: the body's convex hull cut into k convex
     pieces (:func:`_cut_fits`), or — for a body of several geometries (a shin and a foot sphere)
     — its geometries grouped into k, then cut further (:func:`_cut_fits`), whichever union has the
-    smaller volume (:func:`union_volume`). One capsule covers the whole hull either way."""
-    pieces = _pieces(vertices)
+    smaller volume (:func:`union_volume`). One capsule covers the whole hull either way. ``pieces``:
+    checked clouds (:func:`_pieces`)."""
     whole = pieces[0] if len(pieces) == 1 else np.vstack(pieces)
     from_hull = _cut_fits([whole], [fit_capsule(whole)], max_count)
     yield next(from_hull)
@@ -428,10 +428,10 @@ def fit_capsules(vertices, count: int) -> list[Capsule]:
     :func:`union_coverage_margin` ≤ 0 up to round-off. ``count = 1`` is :func:`fit_capsule` of all.
     Deterministic (no randomness); capsules in the order the parts were made.
     """
-    _pieces(vertices)
+    pieces = _pieces(vertices)
     count = check_capsule_count(count)
     fits = None
-    for fits in _greedy_fits(vertices, count):
+    for fits in _greedy_fits(pieces, count):
         pass
     return fits
 
@@ -441,13 +441,13 @@ def fit_body_capsules(vertices, max_count: int = 3, min_saving: float = MIN_SAVI
     (:func:`fit_capsules`) replace ``k`` only when the union's volume (:func:`union_volume`)
     drops by at least ``min_saving`` (a share, default :data:`MIN_SAVING`) of the ``k``-capsule
     volume; at most ``max_count``. Deterministic."""
-    _pieces(vertices)
+    pieces = _pieces(vertices)
     max_count = check_capsule_count(max_count, "max_count")
     if isinstance(min_saving, bool) or not isinstance(min_saving, (int, float)) or not 0 < min_saving < 1:
         raise InputError(f"min_saving must be a share in (0, 1), got {min_saving!r}")
     chosen, volume = None, None
     try:
-        for fits in _greedy_fits(vertices, max_count):
+        for fits in _greedy_fits(pieces, max_count):
             new = union_volume(fits)
             if chosen is not None and new > (1.0 - min_saving) * volume:
                 break
