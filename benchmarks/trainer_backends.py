@@ -37,7 +37,8 @@ def _timed(fn, repeats: int) -> float:
 
 
 def jax_surrogate(shapes, x, target, weight, colliding, near, settings: LostRangeTuning, dtype):
-    """The surrogate J(θ) of lost_range_tuning written in jax.numpy, jit-compiled with its gradient."""
+    """The surrogate J(θ) of lost_range_tuning written in jax.numpy (squared error, soft count, depth hinge; no
+    tangent penalty), jit-compiled with its gradient: θ → ((J, soft lost fraction), ∂J/∂θ)."""
     import jax
     import jax.numpy as jnp
 
@@ -57,10 +58,12 @@ def jax_surrogate(shapes, x, target, weight, colliding, near, settings: LostRang
         f = h[:, 0]
         loss = jnp.sum(wj * (f - tj) ** 2) / n
         tau = settings.temperature * jax.scipy.special.logsumexp(jnp.where(coll, f / settings.temperature, -jnp.inf))
-        step = jnp.where(band, jax.nn.sigmoid((tau + settings.margin - f) / settings.softness), 0.0)
-        return loss + settings.weight * jnp.sum(step) / n_free
+        z = (tau + settings.margin - f) / settings.softness
+        lost = jnp.sum(jnp.where(band, jax.nn.sigmoid(z), 0.0)) / n_free
+        depth = settings.softness * jnp.sum(jnp.where(band, jnp.logaddexp(0.0, z), 0.0)) / n_free
+        return loss + settings.weight * lost + settings.depth_weight * depth, lost
 
-    return jax.jit(jax.value_and_grad(objective))
+    return jax.jit(jax.value_and_grad(objective, has_aux=True))
 
 
 def main() -> None:
@@ -104,7 +107,7 @@ def main() -> None:
     for dtype in (jnp.float64, jnp.float32):
         fn = jax_surrogate(shapes, x, target, weight, colliding, near, settings, dtype)
         th = jnp.asarray(theta, dtype)
-        v, g = fn(th)
+        (v, _), g = fn(th)
         if dtype == jnp.float64:
             assert abs(float(v) - value) <= 1e-10 and np.allclose(np.asarray(g), grad, rtol=1e-8, atol=1e-12)
         t_jax = _timed(lambda: np.asarray(fn(th)[1]), args.repeats)

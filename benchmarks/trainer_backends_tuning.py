@@ -26,10 +26,12 @@ import numpy as np
 import hybrid_collision.approximators.lost_range_tuning as tuning
 import hybrid_collision.approximators.mlp as mlp
 from hybrid_collision.learning import train_file
+from trainer_backends import jax_surrogate
 
 
 def jax_objective(dtype_name: str):
-    """A drop-in for ``surrogate_objective`` (same arguments and returns), compiled per problem."""
+    """A drop-in for ``surrogate_objective`` (same arguments and returns): ``trainer_backends.jax_surrogate``,
+    compiled once per problem."""
     import jax
     import jax.numpy as jnp
 
@@ -41,32 +43,9 @@ def jax_objective(dtype_name: str):
         if settings.tangent_weight:
             raise SystemExit("this benchmark's objective has no tangent penalty: use a recipe without it")
         key = (id(x), id(near), settings)
-        fn = compiled.get(key)
-        if fn is None:
-            xj, tj, wj = (jnp.asarray(a, dtype) for a in (x, target, sample_weight))
-            coll, band = jnp.asarray(colliding), jnp.asarray(near)
-            n, n_free = len(x), max(int(np.count_nonzero(~colliding)), 1)
-
-            def value(th):
-                h, i = xj, 0
-                for layer, (n_in, n_out) in enumerate(shapes):
-                    w = th[i : i + n_in * n_out].reshape(n_in, n_out)
-                    i += n_in * n_out
-                    h = h @ w + th[i : i + n_out]
-                    i += n_out
-                    if layer < len(shapes) - 1:
-                        h = jnp.tanh(h)
-                f = h[:, 0]
-                loss = jnp.sum(wj * (f - tj) ** 2) / n
-                tau = settings.temperature * jax.scipy.special.logsumexp(
-                    jnp.where(coll, f / settings.temperature, -jnp.inf))
-                z = (tau + settings.margin - f) / settings.softness
-                lost = jnp.sum(jnp.where(band, jax.nn.sigmoid(z), 0.0)) / n_free
-                depth = settings.softness * jnp.sum(jnp.where(band, jnp.logaddexp(0.0, z), 0.0)) / n_free
-                return loss + settings.weight * lost + settings.depth_weight * depth, lost
-
-            fn = compiled[key] = jax.jit(jax.value_and_grad(value, has_aux=True))
-        (total, lost), grad = fn(jnp.asarray(theta, dtype))
+        if key not in compiled:
+            compiled[key] = jax_surrogate(shapes, x, target, sample_weight, colliding, near, settings, dtype)
+        (total, lost), grad = compiled[key](jnp.asarray(theta, dtype))
         return float(total), np.asarray(grad, dtype=np.float64), float(lost)
 
     return objective
