@@ -234,9 +234,7 @@ class Robot:
     def body_vertices(self, body: str) -> np.ndarray:
         """All collision-mesh vertices of a body (every geometry on its joint), in the body's
         link frame, stacked (N, 3)."""
-        in_joint = np.vstack([self.geometry_vertices(i) for i in self.body_geometry_ids(body)])
-        placement = self.model.frames[self.body_frame_id(body)].placement  # link in joint frame
-        return (in_joint - placement.translation) @ placement.rotation
+        return np.vstack(self.body_geometry_vertices(body))
 
 
 def _circle(radius: float, n: int = 48) -> np.ndarray:
