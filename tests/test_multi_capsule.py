@@ -296,3 +296,16 @@ def test_a_body_of_several_geometries_gets_one_capsule_per_geometry_where_that_i
     assert union_coverage_margin(caps, whole) <= 1e-12
     assert union_volume(caps) < union_volume(fit_capsules(whole, 2))  # the hull cut of one cloud is looser
     assert fit_capsules([box, foot], 1)[0].radius == pytest.approx(fit_capsule(whole).radius)
+
+
+def test_two_capsules_of_a_flat_body_lie_side_by_side():
+    """G1's torso shell is a flat box (15 × 22 × 32 cm): one capsule wraps its cross-section's
+    half-diagonal; the best two lie side by side (a cut across the 22 cm side) and overlap, so
+    the cut is chosen by the union's volume, not by the sum of the two (which counts the overlap
+    twice and favours a cut across the length, saving ~3 % instead of ~20 %)."""
+    shell = hc.load_robot("g1").body_geometry_vertices("torso_link")[0]
+    one = fit_capsule(shell)
+    two = fit_capsules(shell, 2)
+    assert union_coverage_margin(two, shell) <= 1e-12
+    assert union_volume(two) <= 0.85 * one.volume
+    assert all(c.radius < 0.8 * one.radius for c in two)

@@ -181,16 +181,15 @@ def fit_capsule(vertices, *, maxiter: int = 300) -> Capsule:
 MAX_CAPSULES_PER_BODY = 8
 
 #: Default share of the union's volume an extra capsule must save (:func:`fit_body_capsules`).
-#: The savings of a second capsule on the example-robot-data bodies fall in two groups: ≤ 20 %
-#: (Solo12 legs 4–5 %, shoulders 7 %; g1 torso with head 7.5 %, knees 13 %, wrists ≤ 20 %; panda
-#: links 0–6 ≤ 18 %) and ≥ 26 % (panda link 7 with the hand 26.5 %, g1 ankle pitch 27 %, Solo12
-#: base 48 %); a third capsule saves ≤ 18 % on each of the latter. The threshold sits in the gap.
-MIN_SAVING = 0.23
+#: The savings of a second capsule on the example-robot-data bodies fall in two groups: ≤ 21 %
+#: (Solo12 legs 8–12 %, shoulders 10 %; g1 torso with head 16 %, knees and wrists 13 %; panda
+#: links 0–6 ≤ 21 %) and ≥ 27 % (g1 ankle pitch 27 %, panda link 7 with the hand 38 %, Solo12
+#: base 48 %); a third capsule saves ≤ 23 % on each of the latter (panda link 7 22.6 %, Solo12
+#: base 18 %). The threshold sits in the gap.
+MIN_SAVING = 0.25
 
 #: Cut positions tried along each principal axis, as fractions of the part's extent.
 _CUT_FRACTIONS = np.linspace(0.1, 0.9, 9)
-#: Candidate cuts (ranked by the cheap PCA capsules) that get the full SLSQP fit.
-_REFINED_CUTS = 2
 
 
 def check_capsule_count(count, where: str = "count", max_count: int = MAX_CAPSULES_PER_BODY) -> int:
@@ -304,14 +303,15 @@ def _cut(points: np.ndarray, edges: np.ndarray, axis: np.ndarray, level: float) 
 
 def _split(part: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, Capsule, Capsule] | None:
     """The best cut of the convex hull of ``part`` in two by a plane normal to one of its
-    principal axes: candidate cuts are ranked by the volumes of their two PCA capsules, the best
-    few are fitted fully, and the one with the smallest sum of volumes wins. Returns
-    ``(volume sum, points of piece 1, of piece 2, capsule 1, capsule 2)``, or ``None`` if the
-    part is a single point."""
+    principal axes: every candidate cut (:data:`_CUT_FRACTIONS` of each axis) gets the full fit of
+    its two pieces, and the one whose two capsules have the smallest union volume wins (two
+    side-by-side capsules of a box overlap a lot but follow its flat faces more closely than one;
+    the sum of their volumes would count the overlap twice). Returns ``(union volume, points of
+    piece 1, of piece 2, capsule 1, capsule 2)``, or ``None`` if the part is a single point."""
     points, edges = _hull_edges(part)
     if len(points) < 2:
         return None
-    candidates = []
+    best = None
     for axis in _principal_axes(points):
         h = points @ axis
         lo, hi = float(h.min()), float(h.max())
@@ -319,16 +319,10 @@ def _split(part: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, Capsule, Ca
             continue
         for fraction in _CUT_FRACTIONS:
             first, second = _cut(points, edges, axis, lo + fraction * (hi - lo))
-            score = pca_capsule(first).volume + pca_capsule(second).volume
-            candidates.append((score, len(candidates), first, second))
-    if not candidates:
-        return None
-    best = None
-    for _, _, first, second in sorted(candidates, key=lambda c: (c[0], c[1]))[:_REFINED_CUTS]:
-        cap_first, cap_second = fit_capsule(first), fit_capsule(second)
-        total = cap_first.volume + cap_second.volume
-        if best is None or total < best[0]:
-            best = (total, first, second, cap_first, cap_second)
+            cap_first, cap_second = fit_capsule(first), fit_capsule(second)
+            total = union_volume([cap_first, cap_second])
+            if best is None or total < best[0]:
+                best = (total, first, second, cap_first, cap_second)
     return best
 
 
@@ -421,8 +415,8 @@ def fit_capsules(vertices, count: int) -> list[Capsule]:
     of every cloud of a list of them (a body's geometries, :meth:`Robot.body_geometry_vertices`).
 
     The convex hull of the cloud is cut recursively into convex pieces by planes normal to a
-    piece's principal axes (each cut chosen to minimise the two pieces' capsule volumes, the piece
-    whose cut saves most cut first), and each piece gets :func:`fit_capsule`. For a list, the
+    piece's principal axes (each cut chosen to minimise the union volume of the two pieces'
+    capsules, the piece whose cut saves most cut first), and each piece gets :func:`fit_capsule`. For a list, the
     geometries grouped into ``count`` (then cut further) compete with that, by the union's volume.
     The union covers the whole hull of each piece (so every mesh face, not only every vertex):
     :func:`union_coverage_margin` ≤ 0 up to round-off. ``count = 1`` is :func:`fit_capsule` of all.
