@@ -13,6 +13,7 @@ from hybrid_collision.capsules.bodies import body_capsules
 from hybrid_collision.capsules.model import CapsulePair, pair_rows
 from hybrid_collision.config import CollisionConfig, validate_against_robot
 from hybrid_collision.model import HybridCollisionModel, LearnedPair, PairGains
+from hybrid_collision.parallel import LOCAL, map_ordered, scheduler_address
 
 #: Rounds of local sampling and refit for a reference pose a learned pair calls colliding.
 POSE_ROUNDS = 3
@@ -71,9 +72,11 @@ def build_model(
 ) -> HybridCollisionModel:
     """Fit the capsules, sample every joint-space pair, train and calibrate its approximator,
     and assemble the model. Mirrored pairs (``mirror_of``) reuse their source's approximator.
-    ``jobs`` local processes, or the Dask ``scheduler`` (None: ``$HYBRID_COLLISION_SCHEDULER``,
-    unset: local; :mod:`hybrid_collision.parallel`), check the sampled configurations: the same
-    model either way.
+    ``jobs`` local processes build the learned pairs that many at a time (each pair's oracle in its
+    own process; a lone pair gets the ``jobs`` processes for its oracle's large batches), or the Dask
+    ``scheduler`` (None: ``$HYBRID_COLLISION_SCHEDULER``, unset: local;
+    :mod:`hybrid_collision.parallel`) checks the sampled configurations of one pair at a time: the
+    same model either way.
 
     ``calibration_search``: refine each offset by searching, with the exact mesh oracle, for
     colliding configurations the approximator predicts free (slower, smaller lost range); without
@@ -93,90 +96,36 @@ def build_model(
     import time
 
     from hybrid_collision.config import load_config
-    from hybrid_collision.jointspace.oracle import CollisionOracle
-    from hybrid_collision.learning import pair_from_config, recalibrate_mirrored, sample_pair, train_pair
     from hybrid_collision.validation import int_at_least
 
     if not isinstance(config, CollisionConfig):
         config = load_config(config)
     pose_rounds = int_at_least(pose_rounds, "pose_rounds", 0)
+    jobs = int_at_least(jobs, "jobs", 1)
     robot = config.robot.load()
     defaults = validate_against_robot(config, robot)
-    states = srdf_reference_states(robot)
     start = time.perf_counter()
     capsules = body_capsules(robot, config)
     _log(progress, f"capsules: {len(capsules)} bodies fitted ({time.perf_counter() - start:.1f} s)")
     trained: dict[str, object] = {}
     info: dict = {"seed": seed, "pairs": {}, "reference_pose_warnings": []}
-    for pair in config.joint_space_pairs:
-        if pair.mirror_of is not None:
-            continue
-        t = time.perf_counter()
-        dataset = (datasets or {}).get(pair.name) or sample_pair(robot, pair, seed=seed, jobs=jobs, progress=progress,
-                                                                   scheduler=scheduler)
-        t_sample = time.perf_counter() - t
-        oracle = CollisionOracle(pair_from_config(robot, pair))
-
-        def refit(data, pair=pair, oracle=oracle, show=False):
-            return train_pair(data, pair.approximator.method, pair.approximator.options, seed=seed,
-                              oracle=oracle.in_collision if calibration_search else None, progress=show)
-
-        result = refit(dataset, show=progress)
-        poses = reference_poses(robot, oracle.pair, states)
-        entries = [check_pose(oracle.pair, result.approximator, oracle, p, pair.gains.d0) for p in poses]
-        targets = [np.array(e["q"]) for e in entries if e["status"] == "called_colliding"]
-        targets += _mirror_targets(robot, config, pair, result.approximator, oracle, states)
-        rounds = 0
-        if targets and pose_rounds:
-            _log(progress, f"{pair.name}: {len(targets)} reference pose(s) called colliding while free: "
-                           "sampling near them and refitting")
-            dataset, result, rounds = free_reference_poses(dataset, result, oracle, targets, refit,
-                                                           rounds=pose_rounds, seed=seed)
-            entries = _recheck(entries, poses, oracle, result.approximator, pair.gains.d0, rounds)
-        trained[pair.name] = result.approximator
-        summary = result.summary()
-        summary.update(sample_seconds=t_sample, train_seconds=time.perf_counter() - t - t_sample,
-                       oracle_calls=dataset.meta.get("oracle_calls"), defaults=defaults[pair.name],
-                       reference_poses=entries, pose_rounds=rounds,
-                       pose_samples={"rows": int(dataset.meta.get("reference_pose_rows", 0)),
-                                     "surface": int(dataset.meta.get("reference_pose_surface", 0))})
-        info["pairs"][pair.name] = summary
-        info["reference_pose_warnings"] += _warn_poses(entries)
-        lost = result.metrics.lost_range_pct if result.metrics else float("nan")
-        fn = result.metrics.false_negatives if result.metrics else -1
-        _log(progress, f"{pair.name}: {result.approximator.architecture}, offset {result.calibration.offset:.4f} rad, "
-                       f"lost range {lost:.2f} %, grid false negatives {fn} "
-                       f"(sample {t_sample:.1f} s, train {summary['train_seconds']:.1f} s)")
-    by_name = {pair.name: pair for pair in config.joint_space_pairs}
-    for pair in config.joint_space_pairs:
-        if pair.mirror_of is None:
-            continue
-        t = time.perf_counter()
-        # a mirrored pair is recalibrated with its source's calibration settings
-        source_settings = by_name[pair.mirror_of].approximator.options.get("calibration")
-        dataset = (datasets or {}).get(pair.name) or sample_pair(robot, pair, seed=seed, jobs=jobs, progress=progress,
-                                                                   scheduler=scheduler)
-        oracle = CollisionOracle(pair_from_config(robot, pair))
-        signs = np.array(pair.mirror_signs, dtype=float)
-        _log(progress, f"{pair.name}: mirror of {pair.mirror_of}, calibrating its own offset"
-                       + (" (a search of the collision surface with the exact oracle)" if calibration_search else ""))
-        result = recalibrate_mirrored(trained[pair.mirror_of], dataset, pair.mirror_signs,
-                                      oracle=(lambda q, o=oracle, s=signs: o.in_collision(np.asarray(q) * s))
-                                      if calibration_search else None,
-                                      seed=seed, calibration=source_settings)
-        trained[pair.name] = result.approximator
-        entries = [check_pose(oracle.pair, result.approximator, oracle, p, pair.gains.d0, signs=signs)
-                   for p in reference_poses(robot, oracle.pair, states)]
-        for e in entries:
-            if e["status"] == "called_colliding":
-                e["notes"].append(f"a mirrored pair: its fit is {pair.mirror_of}'s (sampled near this pose's "
-                                  "mirror image there); to fit this pair on its own, drop mirror_of")
-        info["pairs"][pair.name] = {**result.summary(), "mirror_of": pair.mirror_of,
-                                    "sample_seconds": time.perf_counter() - t, "defaults": defaults[pair.name],
-                                    "reference_poses": entries}
-        info["reference_pose_warnings"] += _warn_poses(entries)
-        _log(progress, f"{pair.name}: mirror of {pair.mirror_of}, own offset {result.calibration.offset:.4f} rad "
-                       f"({time.perf_counter() - t:.1f} s)")
+    address = scheduler_address(scheduler)
+    # the learned pairs side by side in ``jobs`` local processes (each pair's oracle then in its own
+    # process, on its threads), sources first, then the mirrors of their fits; one at a time with a
+    # cluster, whose workers take the oracle's chunks. The same model either way.
+    pair_jobs = jobs if address is None else 1
+    sources = [p for p in config.joint_space_pairs if p.mirror_of is None]
+    mirrors = [p for p in config.joint_space_pairs if p.mirror_of is not None]
+    for task, group in ((_learn_pair, sources), (_calibrate_mirror, mirrors)):
+        here = pair_jobs <= 1 or len(group) <= 1  # in this process: the loaded robot, the oracle on `jobs`
+        settings = dict(seed=seed, jobs=jobs if here else 1, scheduler=address or LOCAL, progress=progress,
+                        calibration_search=calibration_search, pose_rounds=pose_rounds)
+        tasks = [(config, p.name, trained.get(p.mirror_of), (datasets or {}).get(p.name), defaults[p.name],
+                  settings, robot if here else None) for p in group]
+        for pair, (approx, summary) in zip(group, map_ordered(task, tasks, jobs=1 if here else pair_jobs)):
+            trained[pair.name] = approx
+            info["pairs"][pair.name] = summary
+            info["reference_pose_warnings"] += _warn_poses(summary["reference_poses"])
     learned = []
     for pair in config.joint_space_pairs:
         signs = np.array(pair.mirror_signs, dtype=float) if pair.mirror_of else np.ones(len(pair.joints))
@@ -187,6 +136,98 @@ def build_model(
         ))
     info["build_seconds"] = time.perf_counter() - start
     return assemble_model(config, robot, capsules, learned, info=info)
+
+
+def _learn_pair(config: CollisionConfig, name: str, _source, dataset, defaults: dict, settings: dict,
+                robot=None):
+    """Sample, train and calibrate one learned pair of ``config`` (not a mirror), then free its
+    reference poses: ``(approximator, summary for info["pairs"])``. A task of :func:`build_model`,
+    run in this process (``robot`` given) or in a worker (the robot loaded there)."""
+    import time
+
+    from hybrid_collision.jointspace.oracle import CollisionOracle
+    from hybrid_collision.learning import pair_from_config, sample_pair, train_pair
+
+    robot = config.robot.load() if robot is None else robot
+    pair = next(p for p in config.joint_space_pairs if p.name == name)
+    seed, progress, search = settings["seed"], settings["progress"], settings["calibration_search"]
+    t = time.perf_counter()
+    if dataset is None:
+        dataset = sample_pair(robot, pair, seed=seed, jobs=settings["jobs"], progress=progress,
+                              scheduler=settings["scheduler"])
+    t_sample = time.perf_counter() - t
+    oracle = CollisionOracle(pair_from_config(robot, pair))
+
+    def refit(data, show=False):
+        return train_pair(data, pair.approximator.method, pair.approximator.options, seed=seed,
+                          oracle=oracle.in_collision if search else None, progress=show)
+
+    result = refit(dataset, show=progress)
+    states = srdf_reference_states(robot)
+    poses = reference_poses(robot, oracle.pair, states)
+    entries = [check_pose(oracle.pair, result.approximator, oracle, p, pair.gains.d0) for p in poses]
+    targets = [np.array(e["q"]) for e in entries if e["status"] == "called_colliding"]
+    targets += _mirror_targets(robot, config, pair, result.approximator, oracle, states)
+    rounds = 0
+    if targets and settings["pose_rounds"]:
+        _log(progress, f"{pair.name}: {len(targets)} reference pose(s) called colliding while free: "
+                       "sampling near them and refitting")
+        dataset, result, rounds = free_reference_poses(dataset, result, oracle, targets, refit,
+                                                       rounds=settings["pose_rounds"], seed=seed)
+        entries = _recheck(entries, poses, oracle, result.approximator, pair.gains.d0, rounds)
+    summary = result.summary()
+    summary.update(sample_seconds=t_sample, train_seconds=time.perf_counter() - t - t_sample,
+                   oracle_calls=dataset.meta.get("oracle_calls"), defaults=defaults,
+                   reference_poses=entries, pose_rounds=rounds,
+                   pose_samples={"rows": int(dataset.meta.get("reference_pose_rows", 0)),
+                                 "surface": int(dataset.meta.get("reference_pose_surface", 0))})
+    lost = result.metrics.lost_range_pct if result.metrics else float("nan")
+    fn = result.metrics.false_negatives if result.metrics else -1
+    _log(progress, f"{pair.name}: {result.approximator.architecture}, offset {result.calibration.offset:.4f} rad, "
+                   f"lost range {lost:.2f} %, grid false negatives {fn} "
+                   f"(sample {t_sample:.1f} s, train {summary['train_seconds']:.1f} s)")
+    return result.approximator, summary
+
+
+def _calibrate_mirror(config: CollisionConfig, name: str, source, dataset, defaults: dict, settings: dict,
+                      robot=None):
+    """Calibrate the own offset of a mirrored pair of ``config`` on its own samples, its fit being
+    its source's ``source`` under the sign flips: ``(approximator, summary)``. A task of
+    :func:`build_model`, like :func:`_learn_pair`."""
+    import time
+
+    from hybrid_collision.jointspace.oracle import CollisionOracle
+    from hybrid_collision.learning import pair_from_config, recalibrate_mirrored, sample_pair
+
+    robot = config.robot.load() if robot is None else robot
+    by_name = {p.name: p for p in config.joint_space_pairs}
+    pair = by_name[name]
+    seed, progress, search = settings["seed"], settings["progress"], settings["calibration_search"]
+    t = time.perf_counter()
+    # a mirrored pair is recalibrated with its source's calibration settings
+    source_settings = by_name[pair.mirror_of].approximator.options.get("calibration")
+    if dataset is None:
+        dataset = sample_pair(robot, pair, seed=seed, jobs=settings["jobs"], progress=progress,
+                              scheduler=settings["scheduler"])
+    oracle = CollisionOracle(pair_from_config(robot, pair))
+    signs = np.array(pair.mirror_signs, dtype=float)
+    _log(progress, f"{pair.name}: mirror of {pair.mirror_of}, calibrating its own offset"
+                   + (" (a search of the collision surface with the exact oracle)" if search else ""))
+    result = recalibrate_mirrored(source, dataset, pair.mirror_signs,
+                                  oracle=(lambda q, o=oracle, s=signs: o.in_collision(np.asarray(q) * s))
+                                  if search else None,
+                                  seed=seed, calibration=source_settings)
+    entries = [check_pose(oracle.pair, result.approximator, oracle, p, pair.gains.d0, signs=signs)
+               for p in reference_poses(robot, oracle.pair, srdf_reference_states(robot))]
+    for e in entries:
+        if e["status"] == "called_colliding":
+            e["notes"].append(f"a mirrored pair: its fit is {pair.mirror_of}'s (sampled near this pose's "
+                              "mirror image there); to fit this pair on its own, drop mirror_of")
+    summary = {**result.summary(), "mirror_of": pair.mirror_of, "sample_seconds": time.perf_counter() - t,
+               "defaults": defaults, "reference_poses": entries}
+    _log(progress, f"{pair.name}: mirror of {pair.mirror_of}, own offset {result.calibration.offset:.4f} rad "
+                   f"({time.perf_counter() - t:.1f} s)")
+    return result.approximator, summary
 
 
 def srdf_reference_states(robot) -> list:

@@ -663,8 +663,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="model file to write (.npz)")
     p.add_argument("--seed", type=int, default=0, help="seed of every sampler and trainer (default 0)")
     p.add_argument("--jobs", type=int, default=1,
-                   help="worker processes for the collision oracle's large batches (default 1; its checks already "
-                        "run on a thread per core)")
+                   help="worker processes: the learned pairs are built J at a time, one per process (a single "
+                        "learned pair: the collision oracle's large batches); the same model for any J "
+                        "(default 1; the exact checks already run on a thread per core)")
     _add_scheduler(p, "the collision oracle's chunks")
     p.add_argument("--pose-rounds", type=int, default=3, metavar="N",
                    help="rounds of samples and refit for a free rest/SRDF pose a learned pair calls colliding "
