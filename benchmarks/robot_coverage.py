@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -116,6 +117,9 @@ class CoverageCheck:
     pair_missed: dict[str, int] = field(default_factory=dict)  # body pair → configurations missed
     unmodelled: list[str] = field(default_factory=list)  # colliding body pairs without any row
     row_lost_pct: dict[str, float] = field(default_factory=dict)  # row → lost range (%) on these configurations
+    # body pair of the model (its capsule rows together) → share (%) of the free configurations in which one of
+    # its rows reads ≤ 0: what each pair adds to free_called_colliding (largest first)
+    false_alarm_pct: dict[str, float] = field(default_factory=dict)
 
     @property
     def free_called_colliding_pct(self) -> float:
@@ -153,6 +157,11 @@ def coverage_check(checker: BodyPairChecker, config, model, q: np.ndarray) -> Co
         own = cover[:, r]
         row_free = ~mesh[:, own].any(axis=1)
         lost[name] = 100.0 * float(read[row_free, r].mean()) if row_free.any() else float("nan")
+    groups: dict[str, list[int]] = {}
+    for r, name in enumerate(model.pair_names):
+        groups.setdefault(re.sub(r"#\d+", "", name), []).append(r)
+    alarms = {key: 100.0 * float(read[free][:, ix].any(axis=1).mean()) if free.any() else float("nan")
+              for key, ix in groups.items()}
     names = checker.names
     return CoverageCheck(
         n=int(q.shape[0]),
@@ -166,6 +175,7 @@ def coverage_check(checker: BodyPairChecker, config, model, q: np.ndarray) -> Co
         pair_missed={names[b]: int(c) for b, c in enumerate(missed.sum(axis=0)) if c},
         unmodelled=[names[b] for b in np.flatnonzero(mesh.any(axis=0) & ~cover.any(axis=1))],
         row_lost_pct=lost,
+        false_alarm_pct=dict(sorted(((k, v) for k, v in alarms.items() if v > 0), key=lambda kv: -kv[1])),
     )
 
 
@@ -177,8 +187,9 @@ def random_configurations(robot, n: int, seed: int) -> np.ndarray:
     return ranges[:, 0] + (ranges[:, 1] - ranges[:, 0]) * rng.random((n, robot.nq))
 
 
-def run_robot(name: str, out_dir: Path, samples: int, seed: int) -> dict:
-    """init + build with defaults, then the coverage check; every number of one robot."""
+def run_robot(name: str, out_dir: Path, samples: int, seed: int, jobs: int = 1) -> dict:
+    """init + build with defaults (``jobs``: build's worker processes), then the coverage check; every
+    number of one robot."""
     from hybrid_collision.build import build_model
     from hybrid_collision.config import load_config
     from hybrid_collision.init_config import init_config
@@ -190,7 +201,7 @@ def run_robot(name: str, out_dir: Path, samples: int, seed: int) -> dict:
     init_seconds = time.perf_counter() - t
     config = load_config(toml)
     t = time.perf_counter()
-    model = build_model(config)
+    model = build_model(config, jobs=jobs)
     build_seconds = time.perf_counter() - t
     model.save(npz)
     model.set_backend("numpy")
@@ -245,6 +256,10 @@ def markdown(results: list[dict]) -> str:
             lines.append(f"{r['robot']}: {len(r['touching'])} body pairs collide in every configuration (touching by "
                          f"design, left out above; with them {r['missed_with_touching']} configurations would count "
                          f"as missed): {', '.join(r['touching'])}")
+        if r.get("false_alarm_pct"):
+            lines.append("")
+            lines.append(f"{r['robot']}: share of the free configurations each body pair's rows call colliding "
+                         "(largest): " + ", ".join(f"{k} {v:.2f} %" for k, v in list(r["false_alarm_pct"].items())[:6]))
         if r.get("pair_missed"):
             lines.append("")
             lines.append(f"{r['robot']}: missed by body pair (configurations): "
@@ -260,6 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of the checked configurations")
     parser.add_argument("--out", type=Path, default=Path("robot_coverage_out"), help="folder for configs and models")
     parser.add_argument("--json", type=Path, help="write every number here (JSON)")
+    parser.add_argument("--jobs", type=int, default=1, help="build's worker processes (default 1, build's default)")
     args = parser.parse_args(argv)
     if args.samples < 1:
         parser.error("--samples must be ≥ 1")
@@ -267,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.robots:
         print(f"{name}: init + build + check ...", file=sys.stderr, flush=True)
         try:
-            results.append(run_robot(name, args.out, args.samples, args.seed))
+            results.append(run_robot(name, args.out, args.samples, args.seed, args.jobs))
         except HybridCollisionError as exc:  # one robot's failure is a result too; the others still run
             results.append({"robot": name, "error": f"{type(exc).__name__}: {exc}"})
             print(f"{name}: {results[-1]['error']}", file=sys.stderr, flush=True)
