@@ -47,6 +47,9 @@ from scipy.spatial import cKDTree
 
 from hybrid_collision.approximators.base import Approximator
 from hybrid_collision.errors import ConfigError, InputError
+from hybrid_collision.jointspace.box import JointBox
+from hybrid_collision.jointspace.sampling import bisect_segments
+from hybrid_collision.jointspace.signed_distance import local_pca, make_tree
 from hybrid_collision.validation import as_finite_array, is_finite_real
 
 MARGINS = ("auto", "tangent", "isotropic", "none")
@@ -70,35 +73,11 @@ class Calibration:
         return asdict(self)
 
 
-class _Torus:
-    """Minimal-image geometry of a box with periodic sides (for KD-trees and differences)."""
-
-    def __init__(self, periodic, box):
-        box = np.asarray(box, dtype=np.float64)
-        self.lo, self.width = box[:, 0], box[:, 1] - box[:, 0]
-        self.per = np.asarray(periodic, dtype=bool)
-
-    def coords(self, q: np.ndarray) -> np.ndarray:
-        pts = np.array(q, dtype=np.float64)
-        p = self.per
-        pts[:, p] = np.mod(pts[:, p] - self.lo[p], self.width[p])
-        pts[:, p] = np.where(pts[:, p] >= self.width[p], 0.0, pts[:, p])  # mod rounding up to the period
-        return pts
-
-    def tree(self, q: np.ndarray) -> cKDTree:
-        return cKDTree(self.coords(q), boxsize=np.where(self.per, self.width, 0.0) if self.per.any() else None)
-
-    def wrap(self, q: np.ndarray) -> np.ndarray:
-        out = np.array(q, dtype=np.float64)
-        p = self.per
-        out[..., p] = self.lo[p] + np.mod(out[..., p] - self.lo[p], self.width[p])
-        return out
-
-    def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        diff = a - b
-        p = self.per
-        diff[..., p] -= self.width[p] * np.round(diff[..., p] / self.width[p])
-        return diff
+def _joint_box(periodic, box) -> JointBox:
+    """The (k, 2) ``box`` with its ``periodic`` sides as a :class:`JointBox` (wrapping, minimal-image
+    differences, toroidal KD-trees: :func:`make_tree`)."""
+    box = np.asarray(box, dtype=np.float64)
+    return JointBox(lower=box[:, 0].copy(), upper=box[:, 1].copy(), periodic=np.asarray(periodic, dtype=bool).copy())
 
 
 def _kth_neighbour_distance(tree: cKDTree, pts: np.ndarray, kth: int) -> np.ndarray:
@@ -122,8 +101,8 @@ def local_spacing(q: np.ndarray, periodic, box, neighbours: int | None = None) -
     kth = 2 * q.shape[1] if neighbours is None else int(neighbours)
     if kth < 1:
         raise InputError(f"neighbours must be ≥ 1, got {neighbours!r}")
-    torus = _Torus(periodic, box)
-    return _kth_neighbour_distance(torus.tree(q), torus.coords(q), kth)
+    torus = _joint_box(periodic, box)
+    return _kth_neighbour_distance(make_tree(torus, q), torus.tree_coords(q), kth)
 
 
 def pca_normals(surface: np.ndarray, periodic, box, tol=0.0, neighbours: int | None = None) -> np.ndarray:
@@ -132,28 +111,15 @@ def pca_normals(surface: np.ndarray, periodic, box, tol=0.0, neighbours: int | N
     (the bisection tolerance, scalar or per sample) are left out — near-duplicate samples only
     carry bisection noise and would turn the normal at random. Sign arbitrary."""
     s = np.asarray(surface, dtype=np.float64)
-    m, k = s.shape
-    nb = min(m, 4 * k + 4 if neighbours is None else int(neighbours))
-    torus = _Torus(periodic, box)
-    dist, idx = torus.tree(s).query(torus.coords(s), k=nb)
-    dist, idx = np.asarray(dist).reshape(m, nb), np.asarray(idx).reshape(m, nb)
-    tol = np.broadcast_to(np.asarray(tol, dtype=np.float64), (m,))
-    w = (dist >= 3.0 * tol[:, None]).astype(np.float64)
-    w[:, 0] = 1.0  # the sample itself
-    few = w.sum(axis=1) < k + 1
-    w[few] = 1.0
-    local = torus.difference(s[idx], s[:, None, :])  # (M, nb, k), minimal images around each sample
-    mean = np.einsum("mn,mni->mi", w, local) / w.sum(axis=1, keepdims=True)
-    local = (local - mean[:, None, :]) * np.sqrt(w)[:, :, None]
-    _, vecs = np.linalg.eigh(np.einsum("mni,mnj->mij", local, local))
-    return vecs[:, :, 0]
+    k = s.shape[1]
+    return local_pca(s, _joint_box(periodic, box), 4 * k + 4 if neighbours is None else int(neighbours), tol)[0]
 
 
 def _cone_gaps(s, normal, torus, tol, queried: int, fallback: float, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Gaps of ``rows`` from their ``queried`` nearest samples; second value: rows with an empty cone."""
     m, k = s.shape
     q = min(m, queried + 1)
-    dist, idx = torus.tree(s).query(torus.coords(s[rows]), k=q)
+    dist, idx = make_tree(torus, s).query(torus.tree_coords(s[rows]), k=q)
     dist, idx = np.asarray(dist).reshape(len(rows), q)[:, 1:], np.asarray(idx).reshape(len(rows), q)[:, 1:]
     delta = torus.difference(s[idx], s[rows][:, None, :])  # (R, Q, k)
     real = dist >= 3.0 * tol[rows][:, None]
@@ -192,7 +158,7 @@ def tangent_gaps(surface: np.ndarray, normal: np.ndarray, periodic, box, neighbo
     m, k = s.shape
     if k < 2 or m < 2:
         return np.zeros(m)
-    torus = _Torus(periodic, box)
+    torus = _joint_box(periodic, box)
     tol = np.broadcast_to(np.asarray(tol, dtype=np.float64), (m,))
     rows = np.arange(m)
     gap, empty = _cone_gaps(s, normal, torus, tol, neighbours, fallback, rows)
@@ -211,7 +177,7 @@ def _tangent_terms(approx, surface, normal, torus, spacing, k, fallback=0.0, tol
     if spacing is not None:
         r = np.full(len(surface), float(spacing))
     else:
-        r = tangent_gaps(surface, normal, torus.per, np.stack([torus.lo, torus.lo + torus.width], 1),
+        r = tangent_gaps(surface, normal, torus.periodic, np.stack([torus.lower, torus.upper], 1),
                          fallback=fallback, tol=tol)
     return raw, tangent, r, np.linalg.norm(g, axis=-1)
 
@@ -220,22 +186,6 @@ def _surface_bound(raw, tangent, r, grad, tol, safety):
     """f(s) + safety (‖∇_t f‖ r_s + ‖∇f‖ tol_s / 2): the gap to the next sample along S, and the
     bisection tolerance across it (a midpoint is within tol/2 of S)."""
     return raw + safety * (tangent * r + 0.5 * grad * tol)
-
-
-def _bisect(oracle, free: np.ndarray, coll: np.ndarray, tolerance: float, torus: _Torus) -> tuple[np.ndarray, np.ndarray, int]:
-    """Bisection on segments [free, colliding] (batched oracle calls) → (free end, colliding end, calls)."""
-    calls = 0
-    while len(free):
-        long = np.linalg.norm(coll - free, axis=-1) > tolerance
-        if not long.any():
-            break
-        mid = 0.5 * (free[long] + coll[long])
-        c = np.asarray(oracle(torus.wrap(mid)), dtype=bool)
-        calls += len(mid)
-        idx = np.flatnonzero(long)
-        coll[idx[c]] = mid[c]
-        free[idx[~c]] = mid[~c]
-    return free, coll, calls
 
 
 @dataclass(frozen=True)
@@ -252,9 +202,9 @@ class SearchResult:
 def thin(points: np.ndarray, spacing: float, periodic, box, order: np.ndarray | None = None) -> np.ndarray:
     """Indices of a subset of ``points`` with no two closer than ``spacing`` and every point within
     ``spacing`` of the subset (greedy, in ``order``, default as given)."""
-    torus = _Torus(periodic, box)
+    torus = _joint_box(periodic, box)
     raw = np.asarray(points, dtype=np.float64)
-    pts, tree = torus.coords(raw), torus.tree(raw)
+    pts, tree = torus.tree_coords(raw), make_tree(torus, raw)
     taken = np.zeros(len(pts), dtype=bool)
     covered = np.zeros(len(pts), dtype=bool)
     for i in range(len(pts)) if order is None else order:
@@ -291,7 +241,7 @@ def search_surface_max(
     """
     fm = approx._require_fitted()
     k = fm.n_dims
-    torus = _Torus(fm.periodic, fm.box)
+    torus = _joint_box(fm.periodic, fm.box)
     rng = np.random.default_rng(seed)
     p = torus.wrap(np.asarray(seeds, dtype=np.float64).reshape(-1, k))
     rho = np.asarray(radius, dtype=np.float64).reshape(-1).copy()
@@ -330,10 +280,10 @@ def search_surface_max(
         else:
             a = b = centre
         keep = np.ones(len(parent), dtype=bool)
-        if (~torus.per).any():
-            lo, hi = torus.lo, torus.lo + torus.width
+        if (~torus.periodic).any():
+            lo, hi = torus.lower, torus.upper
             for x in (a, b):
-                keep &= np.all((x >= lo) | torus.per, axis=1) & np.all((x <= hi) | torus.per, axis=1)
+                keep &= np.all((x >= lo) | torus.periodic, axis=1) & np.all((x <= hi) | torus.periodic, axis=1)
         idx = np.flatnonzero(keep)
         if idx.size and on_surface:
             ca = np.asarray(oracle(torus.wrap(a[idx])), dtype=bool)
@@ -343,8 +293,9 @@ def search_surface_max(
             idx = idx[cross]
             free = np.where(ca[cross, None], b[idx], a[idx])
             coll = np.where(ca[cross, None], a[idx], b[idx])
-            free, coll, c = _bisect(oracle, free, coll, tolerance, torus)
-            calls += c
+            found_brackets = bisect_segments(oracle, torus, coll, free, tolerance)
+            coll = found_brackets.inside
+            calls += found_brackets.checks
         elif idx.size:
             inside = np.asarray(oracle(torus.wrap(centre[idx])), dtype=bool)
             calls += idx.size
@@ -481,7 +432,7 @@ class CalibrationProblem:
     gradients, tangent gaps and bisection tolerances; the interior term's deep flat samples."""
 
     approx: Approximator
-    torus: _Torus
+    torus: JointBox
     q: np.ndarray  # colliding configurations (N, k)
     points: np.ndarray  # q, then the surface samples
     raw: np.ndarray  # f at points
@@ -504,7 +455,7 @@ def _calibration_problem(approx, q, s, surface_normal, d_collide, safety, spacin
                          interior: bool) -> CalibrationProblem:
     fm = approx.features_
     k = fm.n_dims
-    torus = _Torus(fm.periodic, fm.box)
+    torus = _joint_box(fm.periodic, fm.box)
     pts = q if s is None else np.vstack([q, s])
     raw = approx.predict_raw(pts)
     problem = CalibrationProblem(approx, torus, q, pts, raw, float(raw.max()), float(safety), spacing)

@@ -111,13 +111,22 @@ class SurfaceSample:
         return cls(z, z.copy(), z.copy(), {})
 
 
-def bisect(oracle: CollisionOracle, q_in, q_out, tolerance: float) -> SurfaceSample:
-    """Bisect every segment [q_in[i] (colliding), q_out[i] (free)] to a bracket ≤ ``tolerance``.
+@dataclass(frozen=True)
+class Brackets:
+    """Bisected segments: ``inside`` (colliding ends), ``outside`` (free ends), ``surface`` (their
+    midpoints), all wrapped into the box; ``steps`` rounds and ``checks`` collision checks spent."""
 
-    ``q_in``/``q_out`` (M, k) must be labelled colliding/free by ``oracle`` (not re-checked).
-    Vectorised: each step checks the midpoints of all still-long brackets in one batch.
-    """
-    box: JointBox = oracle.pair.joint_box
+    inside: np.ndarray
+    outside: np.ndarray
+    surface: np.ndarray
+    steps: int
+    checks: int
+
+
+def bisect_segments(in_collision, box: JointBox, q_in, q_out, tolerance: float) -> Brackets:
+    """Bisect every segment [q_in[i] (colliding), q_out[i] (free)] — the shortest way on periodic
+    sides — to a bracket ≤ ``tolerance``. ``in_collision``: (M, k) → (M,) bool, called once per
+    round on the midpoints of all still-long brackets. The ends are not re-checked."""
     if not tolerance > 0:
         raise InputError(f"tolerance must be > 0 rad, got {tolerance!r}")
     q_in = np.asarray(q_in, dtype=float).reshape(-1, box.k)
@@ -128,21 +137,33 @@ def bisect(oracle: CollisionOracle, q_in, q_out, tolerance: float) -> SurfaceSam
     length = np.linalg.norm(delta, axis=1)
     t_in = np.zeros(len(q_in))
     t_out = np.ones(len(q_in))
-    steps = 0
+    steps = checks = 0
     while True:
         active = np.flatnonzero(length * (t_out - t_in) > tolerance)
         if active.size == 0:
             break
         t_mid = 0.5 * (t_in[active] + t_out[active])
-        hit = oracle.in_collision(box.wrap(q_in[active] + t_mid[:, None] * delta[active]))
+        hit = np.asarray(in_collision(box.wrap(q_in[active] + t_mid[:, None] * delta[active])), dtype=bool)
         t_in[active[hit]] = t_mid[hit]
         t_out[active[~hit]] = t_mid[~hit]
         steps += 1
+        checks += active.size
     # Bracket ends are recomputed with the same arithmetic as the checked midpoints.
     inside = np.where((t_in == 0)[:, None], box.wrap(q_in), box.wrap(q_in + t_in[:, None] * delta))
     outside = np.where((t_out == 1)[:, None], box.wrap(q_out), box.wrap(q_in + t_out[:, None] * delta))
     surface = box.wrap(q_in + (0.5 * (t_in + t_out))[:, None] * delta)
-    return SurfaceSample(surface=surface, inside=inside, outside=outside, stages={"bisection_steps": steps})
+    return Brackets(inside=inside, outside=outside, surface=surface, steps=steps, checks=checks)
+
+
+def bisect(oracle: CollisionOracle, q_in, q_out, tolerance: float) -> SurfaceSample:
+    """Bisect every segment [q_in[i] (colliding), q_out[i] (free)] to a bracket ≤ ``tolerance``
+    (:func:`bisect_segments` with the oracle's exact check, in its pair's box).
+
+    ``q_in``/``q_out`` (M, k) must be labelled colliding/free by ``oracle`` (not re-checked).
+    """
+    found = bisect_segments(oracle.in_collision, oracle.pair.joint_box, q_in, q_out, tolerance)
+    return SurfaceSample(surface=found.surface, inside=found.inside, outside=found.outside,
+                         stages={"bisection_steps": found.steps})
 
 
 def _tree(box: JointBox, q: np.ndarray) -> cKDTree:

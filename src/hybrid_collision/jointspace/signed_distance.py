@@ -88,6 +88,30 @@ class SurfaceDistance:
         return SignedDistance(d=d, witness=witness, jacobian=jac, index=idx)
 
 
+def local_pca(surface: np.ndarray, box: JointBox, neighbours: int, tol=None) -> tuple[np.ndarray, np.ndarray]:
+    """Local PCA of a sampled surface (M, k): for each sample, its ``neighbours`` nearest samples
+    (itself included; periodic images too) → (the direction of least spread (M, k), sign
+    arbitrary; the eigenvalues (M, k), ascending). With ``tol`` (the bisection tolerance, scalar or
+    per sample), neighbours closer than 3 × ``tol`` are left out — near-duplicates only carry
+    bisection noise and would turn the direction at random — unless fewer than k + 1 would remain."""
+    m, k = surface.shape
+    nb = min(m, int(neighbours))
+    dist, idx = make_tree(box, surface).query(box.tree_coords(surface), k=nb)
+    dist, idx = np.asarray(dist).reshape(m, nb), np.asarray(idx).reshape(m, nb)
+    rel = box.difference(surface[idx], surface[:, None, :])  # (M, nb, k), minimal images around each sample
+    if tol is None:
+        rel -= rel.mean(axis=1, keepdims=True)
+    else:
+        tol = np.broadcast_to(np.asarray(tol, dtype=np.float64), (m,))
+        w = (dist >= 3.0 * tol[:, None]).astype(np.float64)
+        w[:, 0] = 1.0  # the sample itself
+        w[w.sum(axis=1) < k + 1] = 1.0
+        mean = np.einsum("mn,mni->mi", w, rel) / w.sum(axis=1, keepdims=True)
+        rel = (rel - mean[:, None, :]) * np.sqrt(w)[:, :, None]
+    vals, vecs = np.linalg.eigh(np.einsum("mni,mnj->mij", rel, rel))
+    return vecs[:, :, 0], vals
+
+
 def surface_normals(surface, box: JointBox, inside, outside, neighbours: int = 8) -> np.ndarray:
     """Unit normals (M, k) of the sampled surface, pointing from collision to free space.
 
@@ -102,13 +126,7 @@ def surface_normals(surface, box: JointBox, inside, outside, neighbours: int = 8
     along /= np.maximum(np.linalg.norm(along, axis=1, keepdims=True), 1e-300)
     if m <= k or k == 1:
         return along
-    tree = make_tree(box, surface)
-    _, idx = tree.query(box.tree_coords(surface), k=min(neighbours, m))
-    rel = box.difference(surface[idx], surface[:, None, :])  # (M, n, k)
-    rel -= rel.mean(axis=1, keepdims=True)
-    cov = np.einsum("mni,mnj->mij", rel, rel)
-    vals, vecs = np.linalg.eigh(cov)
-    normal = vecs[:, :, 0]
+    normal, vals = local_pca(surface, box, neighbours)
     degenerate = vals[:, 1] <= 1e-12 * np.maximum(vals[:, -1], 1e-300)
     normal[degenerate] = along[degenerate]
     flip = np.einsum("mi,mi->m", normal, along) < 0
