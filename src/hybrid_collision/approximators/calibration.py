@@ -73,13 +73,6 @@ class Calibration:
         return asdict(self)
 
 
-def _joint_box(periodic, box) -> JointBox:
-    """The (k, 2) ``box`` with its ``periodic`` sides as a :class:`JointBox` (wrapping, minimal-image
-    differences, toroidal KD-trees: :func:`make_tree`)."""
-    box = np.asarray(box, dtype=np.float64)
-    return JointBox(lower=box[:, 0].copy(), upper=box[:, 1].copy(), periodic=np.asarray(periodic, dtype=bool).copy())
-
-
 def _kth_neighbour_distance(tree: cKDTree, pts: np.ndarray, kth: int) -> np.ndarray:
     k = min(tree.n, kth + 5)
     if k < 2:
@@ -101,7 +94,7 @@ def local_spacing(q: np.ndarray, periodic, box, neighbours: int | None = None) -
     kth = 2 * q.shape[1] if neighbours is None else int(neighbours)
     if kth < 1:
         raise InputError(f"neighbours must be ≥ 1, got {neighbours!r}")
-    torus = _joint_box(periodic, box)
+    torus = JointBox.from_description(box, periodic)
     return _kth_neighbour_distance(make_tree(torus, q), torus.tree_coords(q), kth)
 
 
@@ -111,8 +104,8 @@ def pca_normals(surface: np.ndarray, periodic, box, tol=0.0, neighbours: int | N
     (the bisection tolerance, scalar or per sample) are left out — near-duplicate samples only
     carry bisection noise and would turn the normal at random. Sign arbitrary."""
     s = np.asarray(surface, dtype=np.float64)
-    k = s.shape[1]
-    return local_pca(s, _joint_box(periodic, box), 4 * k + 4 if neighbours is None else int(neighbours), tol)[0]
+    nb = 4 * s.shape[1] + 4 if neighbours is None else int(neighbours)
+    return local_pca(s, JointBox.from_description(box, periodic), nb, tol)[0]
 
 
 def _cone_gaps(s, normal, torus, tol, queried: int, fallback: float, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -158,7 +151,7 @@ def tangent_gaps(surface: np.ndarray, normal: np.ndarray, periodic, box, neighbo
     m, k = s.shape
     if k < 2 or m < 2:
         return np.zeros(m)
-    torus = _joint_box(periodic, box)
+    torus = JointBox.from_description(box, periodic)
     tol = np.broadcast_to(np.asarray(tol, dtype=np.float64), (m,))
     rows = np.arange(m)
     gap, empty = _cone_gaps(s, normal, torus, tol, neighbours, fallback, rows)
@@ -202,7 +195,7 @@ class SearchResult:
 def thin(points: np.ndarray, spacing: float, periodic, box, order: np.ndarray | None = None) -> np.ndarray:
     """Indices of a subset of ``points`` with no two closer than ``spacing`` and every point within
     ``spacing`` of the subset (greedy, in ``order``, default as given)."""
-    torus = _joint_box(periodic, box)
+    torus = JointBox.from_description(box, periodic)
     raw = np.asarray(points, dtype=np.float64)
     pts, tree = torus.tree_coords(raw), make_tree(torus, raw)
     taken = np.zeros(len(pts), dtype=bool)
@@ -241,7 +234,7 @@ def search_surface_max(
     """
     fm = approx._require_fitted()
     k = fm.n_dims
-    torus = _joint_box(fm.periodic, fm.box)
+    torus = JointBox.from_description(fm.box, fm.periodic)
     rng = np.random.default_rng(seed)
     p = torus.wrap(np.asarray(seeds, dtype=np.float64).reshape(-1, k))
     rho = np.asarray(radius, dtype=np.float64).reshape(-1).copy()
@@ -455,7 +448,7 @@ def _calibration_problem(approx, q, s, surface_normal, d_collide, safety, spacin
                          interior: bool) -> CalibrationProblem:
     fm = approx.features_
     k = fm.n_dims
-    torus = _joint_box(fm.periodic, fm.box)
+    torus = JointBox.from_description(fm.box, fm.periodic)
     pts = q if s is None else np.vstack([q, s])
     raw = approx.predict_raw(pts)
     problem = CalibrationProblem(approx, torus, q, pts, raw, float(raw.max()), float(safety), spacing)
