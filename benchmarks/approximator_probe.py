@@ -27,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid_collision.approximators import MLPApproximator, calibrate_offset
+from hybrid_collision.approximators import MLPApproximator
+from hybrid_collision.training import calibrate_offset
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the known-answer problems live with the tests
 import synthetic as syn  # noqa: E402

@@ -17,7 +17,7 @@ from threadpoolctl import threadpool_limits
 
 from _common import machine, median_seconds
 from hybrid_collision.approximators import network
-from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective
+from hybrid_collision.training.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective
 
 
 def main() -> None:

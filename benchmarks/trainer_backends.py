@@ -6,7 +6,7 @@ measurement). Needs ``pip install jax`` (not a dependency of the package).
     .venv/bin/python benchmarks/trainer_backends.py --rows 50000 --hidden 18
 
 Passes timed, on the same random rows and weights, in one run, one BLAS thread for numpy:
-* ``numpy surrogate``: :func:`~hybrid_collision.approximators.lost_range_tuning.surrogate_objective`
+* ``numpy surrogate``: :func:`~hybrid_collision.training.lost_range_tuning.surrogate_objective`
   (squared error + soft lost-range count), the tuning's pass;
 * ``sklearn iteration``: one L-BFGS iteration of ``MLPRegressor`` (squared error), the first fit's;
 * ``jax float64`` / ``jax float32``: the surrogate's value and gradient by ``jax.value_and_grad``
@@ -25,7 +25,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
 from threadpoolctl import threadpool_limits
 
-from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective
+from hybrid_collision.training.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective
 
 
 def _timed(fn, repeats: int) -> float:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-import hybrid_collision.approximators.lost_range_tuning as tuning
+import hybrid_collision.training.lost_range_tuning as tuning
 import hybrid_collision.approximators.mlp as mlp
 from hybrid_collision.learning import train_file
 from trainer_backends import jax_surrogate

@@ -44,10 +44,10 @@ from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from hybrid_collision.approximators import MLPApproximator, load_approximator
-from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, soft_maximum, tune_lost_range
+from hybrid_collision.training.lost_range_tuning import LostRangeTuning, soft_maximum, tune_lost_range
 from hybrid_collision.approximators.network import mlp_forward
-from hybrid_collision.approximators.tangent_penalty import surface_tangents
-from hybrid_collision.approximators.pipeline import _box_periodic, calibrate_on_dataset, grid_metrics
+from hybrid_collision.training.tangent_penalty import surface_tangents
+from hybrid_collision.training.pipeline import _box_periodic, calibrate_on_dataset, grid_metrics
 from hybrid_collision.jointspace.dataset import load_dataset
 from hybrid_collision.jointspace.grid import grid_points
 from hybrid_collision.learning import dataset_oracle

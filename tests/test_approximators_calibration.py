@@ -6,16 +6,10 @@ import numpy as np
 import pytest
 
 import hybrid_collision as hc
-from hybrid_collision.approximators import (
-    MLPApproximator,
-    calibrate_offset,
-    count_false_negatives,
-    evaluate_metrics,
-    local_spacing,
-    surface_weights,
-)
+from hybrid_collision.approximators import MLPApproximator, evaluate_metrics
+from hybrid_collision.training import calibrate_offset, count_false_negatives, local_spacing, surface_weights
 import synthetic as syn
-from hybrid_collision.approximators.calibration import pca_normals, tangent_gaps
+from hybrid_collision.training.calibration import pca_normals, tangent_gaps
 
 
 @pytest.fixture(scope="module")
@@ -145,7 +139,7 @@ def test_calibration_bad_input(problem2d):
     with pytest.raises(hc.InputError, match="oracle must be a function"):
         calibrate_offset(approx, ds.colliding, surface=ds.surface, oracle=[1, 2])
     with pytest.raises(hc.ConfigError, match="unknown approximator method"):
-        from hybrid_collision.approximators.pipeline import fit_dataset
+        from hybrid_collision.training.pipeline import fit_dataset
 
         fit_dataset(None, "gaussian-process")
     with pytest.raises(hc.InputError, match="surface_tolerance"):
@@ -201,7 +195,7 @@ def _as_dataset(field, ds, n_grid):
 @pytest.mark.parametrize("method, options", [("mlp", {"hidden": [6], "max_iter": 300}), ("fourier", {"n_coefficients": 47}),
                                               ("svr", {"n_train": 400})])
 def test_fit_dataset_pipeline(method, options):
-    from hybrid_collision.approximators.pipeline import fit_dataset
+    from hybrid_collision.training.pipeline import fit_dataset
 
     field = syn.blobs_2d()
     ds = syn.sample_dataset(field, 2000, 400, seed=8)
@@ -219,7 +213,7 @@ def test_fit_dataset_pipeline(method, options):
 def test_thin_is_a_separated_covering():
     from scipy.spatial.distance import cdist
 
-    from hybrid_collision.approximators.calibration import thin
+    from hybrid_collision.training.calibration import thin
 
     pts = np.random.default_rng(4).uniform(-math.pi, math.pi, (800, 2))
     keep = thin(pts, 0.3, (False, False), [[-math.pi, math.pi]] * 2)

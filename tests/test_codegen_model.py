@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import hybrid_collision as hc
-from hybrid_collision.approximators.calibration import calibrate_offset
+from hybrid_collision.training.calibration import calibrate_offset
 from hybrid_collision.approximators.mlp import MLPApproximator
 from hybrid_collision.build import assemble_model, build_capsule_model
 from hybrid_collision.capsules.segment import TINY_SQ, PARALLEL_SQ, capsule_distance

@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 
-from hybrid_collision.approximators import MLPApproximator, calibrate_offset
+from hybrid_collision.approximators import MLPApproximator
+from hybrid_collision.training import calibrate_offset
 import synthetic as syn
-from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective, tune_lost_range
+from hybrid_collision.training.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective, tune_lost_range
 from hybrid_collision.approximators.network import BLOCK_ROWS
-from hybrid_collision.approximators.tangent_penalty import surface_tangents
+from hybrid_collision.training.tangent_penalty import surface_tangents
 from hybrid_collision.errors import InputError
 
 
@@ -100,7 +101,7 @@ def test_bad_tuning_settings_are_refused():
 
 
 def test_subsampling_drops_only_saturated_samples_and_keeps_their_weight():
-    from hybrid_collision.approximators.training import subsample_saturated
+    from hybrid_collision.training.weights import subsample_saturated
 
     d = np.random.default_rng(1).uniform(-1.0, 1.5, 10_000)
     t = np.clip(d, -0.3, 0.5)

@@ -1,10 +1,10 @@
-"""Named training recipes (approximators/recipes.toml): every one valid for its method, resolved once
+"""Named training recipes (training/recipes.toml): every one valid for its method, resolved once
 with the options given winning, named in configs and on the command line, bad names refused."""
 
 import pytest
 
 from hybrid_collision.approximators import make_approximator
-from hybrid_collision.approximators.recipes import _parse, apply_recipe, get_recipe, recipes
+from hybrid_collision.training.recipes import _parse, apply_recipe, get_recipe, recipes
 from hybrid_collision.cli import _train_options, build_parser
 from hybrid_collision.config import parse_config
 from hybrid_collision.errors import ConfigError
@@ -80,7 +80,7 @@ def test_the_tuning_settings_are_one_table():
     import inspect
     from dataclasses import fields
 
-    from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning
+    from hybrid_collision.training.lost_range_tuning import LostRangeTuning
     from hybrid_collision.approximators.mlp import MLPApproximator
 
     defaults = {k: p.default for k, p in inspect.signature(MLPApproximator.__init__).parameters.items()}

@@ -6,8 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from hybrid_collision.approximators import calibrate_offset, load_approximator
-from hybrid_collision.approximators.calibration import CalibrationSettings
+from hybrid_collision.approximators import load_approximator
+from hybrid_collision.training import calibrate_offset
+from hybrid_collision.training.calibration import CalibrationSettings
 from hybrid_collision.cli import main
 from hybrid_collision.errors import ConfigError, InputError
 from hybrid_collision.learning import pair_oracle, train_file, train_pair

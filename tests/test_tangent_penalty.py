@@ -5,9 +5,9 @@ import pytest
 
 from hybrid_collision.approximators import MLPApproximator
 import synthetic as syn
-from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective
+from hybrid_collision.training.lost_range_tuning import LostRangeTuning, _pack, surrogate_objective
 from hybrid_collision.approximators.network import BLOCK_ROWS
-from hybrid_collision.approximators.tangent_penalty import surface_tangents, tangent_basis, tangent_penalty
+from hybrid_collision.training.tangent_penalty import surface_tangents, tangent_basis, tangent_penalty
 from hybrid_collision.errors import InputError
 
 

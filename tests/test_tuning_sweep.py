@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from hybrid_collision.approximators import MLPApproximator, load_approximator
-from hybrid_collision.approximators.pipeline import _box_periodic, grid_metrics
+from hybrid_collision.training.pipeline import _box_periodic, grid_metrics
 from hybrid_collision.errors import InputError
 
 _PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "tuning_sweep.py"

@@ -523,7 +523,7 @@ def _train_options(args) -> dict:
 
 
 def _recipes():
-    from hybrid_collision.approximators.recipes import recipes
+    from hybrid_collision.training.recipes import recipes
 
     return recipes().values()
 
@@ -534,7 +534,7 @@ def _tuning_flags():
     ``--tune-<setting>``, the MLP's ``tune_*`` parameters."""
     from dataclasses import fields
 
-    from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning
+    from hybrid_collision.training.lost_range_tuning import LostRangeTuning
 
     out = []
     for f in fields(LostRangeTuning):
@@ -554,7 +554,7 @@ def _calibration_flags():
     is ``--no-search``), from :class:`CalibrationSettings` — its names, types, defaults, help."""
     from dataclasses import fields
 
-    from hybrid_collision.approximators.calibration import MARGINS, CalibrationSettings
+    from hybrid_collision.training.calibration import MARGINS, CalibrationSettings
 
     kinds = {"str": str, "int": int, "float": float, "float | None": float}
     out = []

@@ -345,11 +345,11 @@ def _joint_space_pairs(items: list, defaults: Gains) -> tuple[JointSpacePairConf
             raise ConfigError(f"{where}.approximator: the 'interval' method has no options, got "
                               f"{', '.join(sorted(approx_table))}; remove them")
         if "recipe" in approx_table:
-            from hybrid_collision.approximators.recipes import get_recipe
+            from hybrid_collision.training.recipes import get_recipe
 
             get_recipe(approx_table["recipe"], method, f"{where}.approximator")
         if "calibration" in approx_table:
-            from hybrid_collision.approximators.calibration import CalibrationSettings
+            from hybrid_collision.training.calibration import CalibrationSettings
 
             CalibrationSettings.from_dict(approx_table["calibration"], f"{where}.approximator.calibration")
         mirror_of = _get(item, "mirror_of", str, where)

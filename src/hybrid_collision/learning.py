@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid_collision.approximators.pipeline import (
+from hybrid_collision.training.pipeline import (
     TrainResult,
     calibrate_on_dataset,
     fit_dataset,
@@ -81,7 +81,7 @@ def train_pair(dataset: JointSpaceDataset, method: str = "mlp", options: dict | 
     """Fit ``method`` on the dataset, calibrate it conservatively (colliding samples, the
     colliding bracket ends, the surface, and a search with the exact ``oracle`` if given) and
     score it on the dataset's held-out grid. ``calibration``: settings of the offset
-    (:class:`~hybrid_collision.approximators.calibration.CalibrationSettings` keys; they may also
+    (:class:`~hybrid_collision.training.calibration.CalibrationSettings` keys; they may also
     come as ``options["calibration"]``, the config's ``approximator.calibration`` table). ``options``
     may name a ``recipe`` or an ``architecture`` (:func:`resolve_options`)."""
     seed = int_at_least(seed, "seed", 0)
@@ -109,9 +109,9 @@ def recalibrate_mirrored(source_approximator, dataset: JointSpaceDataset, signs,
 
 def resolve_options(method: str, options: dict | None) -> dict:
     """``train_pair`` options from user-level ones: a ``recipe`` → its options (those given win,
-    :mod:`~hybrid_collision.approximators.recipes`), ``architecture`` (``"[4,8,1]"``) → ``hidden``
+    :mod:`~hybrid_collision.training.recipes`), ``architecture`` (``"[4,8,1]"``) → ``hidden``
     for the MLP; everything else passes through (the SVR's ``n_support`` is its own option)."""
-    from hybrid_collision.approximators.recipes import apply_recipe
+    from hybrid_collision.training.recipes import apply_recipe
 
     opts = apply_recipe(method, options)
     if method == "mlp" and "architecture" in opts:
@@ -163,7 +163,7 @@ def train_file(
     ``epsilon`` … for the SVR, ``n_coefficients`` for Fourier). search: calibrate with the exact
     collision check rebuilt from the dataset (else the oracle-free tangent bound).
     calibration: settings of the offset
-    (:class:`~hybrid_collision.approximators.calibration.CalibrationSettings` keys: ``margin``,
+    (:class:`~hybrid_collision.training.calibration.CalibrationSettings` keys: ``margin``,
     ``safety``, ``search``, ``search_seeds``, …); ``search=False`` there also skips the oracle.
     Without a grid in the dataset the held-out metrics are ``None`` (``metrics_note`` says why);
     the Fourier method needs the grid (it is fitted on it) and raises :class:`InputError`.

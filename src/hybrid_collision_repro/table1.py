@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid_collision.approximators.recipes import apply_recipe
+from hybrid_collision.training.recipes import apply_recipe
 from hybrid_collision.errors import ConfigError, HybridCollisionError
 from hybrid_collision.files import atomic_write_text, json_safe
 from hybrid_collision.logs import ProgressArg, report
@@ -91,7 +91,7 @@ PAIRS: dict[str, PairSpec] = {
     )
 }
 
-# The rows' recipes are the package's named ones (hybrid_collision/approximators/recipes.toml, with why each);
+# The rows' recipes are the package's named ones (hybrid_collision/training/recipes.toml, with why each);
 # what each was measured to give is in benchmarks/approximator_probe.md.
 NOTCH_TUNING = apply_recipe("mlp", {"recipe": "notch"})  # [4,20,1]
 WIDE_BAND = apply_recipe("mlp", {"recipe": "wide-band"})  # 3-D Solo12

@@ -4,7 +4,7 @@ scikit-learn style: hyper-parameters in ``__init__``, ``fit(q, d, sample_weight=
 ``self``, then ``predict`` / ``gradient`` on batched ``(..., k)`` configurations.
 
 **Offset convention.** An approximator carries a conservative shift ``offset`` (paper §V-A,
-d̃S = dS − d_off; set by :func:`~hybrid_collision.approximators.calibration.calibrate_offset`).
+d̃S = dS − d_off; set by :func:`~hybrid_collision.training.calibration.calibrate_offset`).
 ``predict`` returns the *calibrated* value ``raw(q) − offset`` — the number the collision model and
 the controller use — and ``to_casadi`` returns the same expression; ``predict_raw`` returns the
 fitted function without the shift. ``offset`` is 0 until calibrated. The gradient does not depend on

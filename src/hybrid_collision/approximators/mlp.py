@@ -19,10 +19,10 @@ from sklearn.neural_network import MLPRegressor
 from threadpoolctl import threadpool_limits
 
 from hybrid_collision.approximators.base import Approximator, clip_pair, clip_target
-from hybrid_collision.approximators.lost_range_tuning import LostRangeTuning, tune_lost_range
+from hybrid_collision.training.lost_range_tuning import LostRangeTuning, tune_lost_range
 from hybrid_collision.approximators.network import mlp_forward
-from hybrid_collision.approximators.tangent_penalty import surface_tangents
-from hybrid_collision.approximators.training import subsample_saturated, surface_weights
+from hybrid_collision.training.tangent_penalty import surface_tangents
+from hybrid_collision.training.weights import subsample_saturated, surface_weights
 from hybrid_collision.errors import InputError, ModelFileError
 from hybrid_collision.logs import progress_bar
 from hybrid_collision.validation import as_finite_array, int_at_least, positive_int
@@ -92,7 +92,7 @@ class MLPApproximator(Approximator):
         The prediction is then only faithful inside (low, high). Default (−0.3, 0.5) rad: a safety
         controller with d0 = 0.2 rad sees the true dS.
     surface_weight: without an explicit ``sample_weight``, weight the samples by
-        ``1 / (surface_weight + |d|)`` (:func:`~hybrid_collision.approximators.training.surface_weights`);
+        ``1 / (surface_weight + |d|)`` (:func:`~hybrid_collision.training.weights.surface_weights`);
         None = uniform weights (the paper's plain squared error).
     n_restarts: independent initialisations; the best by ``selection`` on the selection set is kept.
     selection: ``"conservative"`` (lost-range proxy: offset from the d ≤ 0 samples, fraction of
@@ -102,7 +102,7 @@ class MLPApproximator(Approximator):
     tune_iter: L-BFGS iterations of the *lost-range tuning* that follows the fit (0 = off; a
         sequence, e.g. ``(8000, 2000)``, runs L-BFGS once per entry, each run restarted, without its
         curvature memory, from the last one's weights;
-        :mod:`~hybrid_collision.approximators.lost_range_tuning`): squared error + ``tune_weight`` ×
+        :mod:`~hybrid_collision.training.lost_range_tuning`): squared error + ``tune_weight`` ×
         a smooth count of the free samples (d < ``tune_band``) at or below a soft maximum
         (temperature ``tune_temperature``) of the colliding ones, logistic width ``tune_softness``,
         + ``tune_depth_weight`` × a soft hinge on how far below it they lie (both measured from
@@ -123,7 +123,7 @@ class MLPApproximator(Approximator):
         (more aggressive, distorts dS more).
     max_samples: train on at most this many samples (None = all): beyond it, a seeded share of the
         samples whose target the clip saturates is dropped and the kept ones reweighted
-        (:func:`~hybrid_collision.approximators.training.subsample_saturated`). The far field costs
+        (:func:`~hybrid_collision.training.weights.subsample_saturated`). The far field costs
         L-BFGS time and dilutes the surface emphasis: fewer samples train faster and lose less range
         (benchmarks/approximator_probe.md).
     chunk: L-BFGS iterations per warm-started ``MLPRegressor.fit`` call.

@@ -1,7 +1,7 @@
 """How much a tanh MLP varies *along* the collision surface, and its gradient in the weights.
 
 The calibration's offset is the maximum of the fit f over the collision surface S (paper §V-A; the
-search of :mod:`~hybrid_collision.approximators.calibration`), not over its samples. A fit tuned
+search of :mod:`~hybrid_collision.training.calibration`), not over its samples. A fit tuned
 long on the lost range learns to sit low at the surface samples and rises between them, so the
 search lands far above the samples' maximum. The true dS is constant (zero) on S: its derivative
 along every tangent of S is zero. This module measures the squared tangential derivative at the
@@ -11,7 +11,7 @@ surface samples,
 
 by forward-mode differentiation through the network (the direction ∂x/∂q · t in feature space),
 and its gradient in θ by the adjoint of that forward pass. Weighted by ``tangent_weight`` it joins
-the lost-range surrogate (:mod:`~hybrid_collision.approximators.lost_range_tuning`).
+the lost-range surrogate (:mod:`~hybrid_collision.training.lost_range_tuning`).
 """
 
 from __future__ import annotations

@@ -567,7 +567,7 @@ class CalibrationSettings:
     """The user-facing settings of :func:`calibrate_offset` (defaults = its own), plus ``search``.
 
     The one parser of calibration options: the ``calibration`` argument of
-    :func:`~hybrid_collision.approximators.pipeline.fit_dataset` (and so ``train_pair``,
+    :func:`~hybrid_collision.training.pipeline.fit_dataset` (and so ``train_pair``,
     ``train_file``), the ``calibration = {...}`` table inside a config pair's ``approximator``, and
     the ``--calibration-*`` flags of ``hybrid-collision train`` all go through
     :meth:`from_dict`. ``help`` metadata is the flag's help text.

@@ -5,7 +5,7 @@ Works on any object with the joint-space dataset fields (docs/architecture.md, *
 ``surface``, ``surface_inside``, ``meta`` (``n_random``, ``tolerance``, ``box``, ``periodic``) and,
 for metrics and the Fourier method, a ``grid`` with ``axes``, ``in_collision``, ``d``.
 
-Calibration settings (:class:`~hybrid_collision.approximators.calibration.CalibrationSettings`)
+Calibration settings (:class:`~hybrid_collision.training.calibration.CalibrationSettings`)
 come as ``calibration={...}`` or inside the options as ``options["calibration"]`` (the
 ``approximator`` table of a config pair); both are parsed by ``CalibrationSettings.from_dict``.
 """
@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from hybrid_collision.approximators.base import REGISTRY, Approximator
-from hybrid_collision.approximators.calibration import Calibration, CalibrationSettings, calibrate_offset
+from hybrid_collision.training.calibration import Calibration, CalibrationSettings, calibrate_offset
 from hybrid_collision.approximators.io import _ensure_registered, make_approximator
 from hybrid_collision.approximators.metrics import Metrics, evaluate_metrics
 from hybrid_collision.errors import ConfigError

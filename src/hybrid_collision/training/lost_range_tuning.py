@@ -13,7 +13,7 @@ keeps f a faithful distance (the controller uses its value and gradient); the λ
 free sample far below τ, so a small free pocket the fit has filled in (a notch of the mesh) stays
 lost: the μ term, a soft hinge on the depth τ − f_j, keeps pulling such samples up. With β > 0 the
 objective adds β · mean (∂f/∂t)² over the surface samples and their tangents t
-(:mod:`~hybrid_collision.approximators.tangent_penalty`), which keeps a long tuning from rising
+(:mod:`~hybrid_collision.training.tangent_penalty`), which keeps a long tuning from rising
 between the surface samples, where the calibration's search would find it. The margin m ≥ 0 raises
 the count's threshold above τ: a free sample counts as safe only once it clears τ + m. Measured on the Solo12
 2-D and 3-D shoulders (``benchmarks/approximator_probe.md``). The calibration afterwards is
@@ -32,7 +32,7 @@ from scipy.optimize import minimize
 from scipy.special import expit, logsumexp
 
 from hybrid_collision.approximators.network import map_blocks, mlp_forward, sum_in_order
-from hybrid_collision.approximators.tangent_penalty import tangent_penalty
+from hybrid_collision.training.tangent_penalty import tangent_penalty
 from hybrid_collision.errors import InputError
 from hybrid_collision.validation import int_at_least, is_finite_real, positive_int
 
@@ -110,7 +110,7 @@ def surrogate_objective(
     """J(θ), ∂J/∂θ and the soft lost fraction (module doc) of the MLP with flat parameters θ.
 
     ``colliding``: the samples with d ≤ 0; ``near``: the free samples in the band; ``tangents``:
-    the surface rows and directions of :func:`~hybrid_collision.approximators.tangent_penalty.surface_tangents`
+    the surface rows and directions of :func:`~hybrid_collision.training.tangent_penalty.surface_tangents`
     (used when ``settings.tangent_weight`` > 0). ``pool``: threads for the blocks of rows (the result
     does not depend on their number).
     """

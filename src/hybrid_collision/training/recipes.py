@@ -61,7 +61,7 @@ def recipes() -> dict[str, Recipe]:
     """Every named recipe (``recipes.toml``), by name. Plain data, cheap to read (the command line's
     help lists them); that each option is one of its method's parameters is checked by the tests,
     and again when the approximator is made."""
-    text = (resources.files("hybrid_collision.approximators") / RECIPES_FILE).read_text(encoding="utf-8")
+    text = (resources.files("hybrid_collision.training") / RECIPES_FILE).read_text(encoding="utf-8")
     return _parse(tomllib.loads(text), RECIPES_FILE)
 
 
