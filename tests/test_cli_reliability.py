@@ -101,6 +101,16 @@ def test_negative_seed(capsys, tmp_path):
           "seed must be an integer ≥ 0, got -1")
 
 
+@pytest.mark.parametrize("flags, message", [
+    (["--method", "mlp", "--n-support", "47"], "--n-support is an option of svr, not of --method mlp: drop it or choose --method svr"),
+    (["--method", "svr", "--hidden", "8"], "--hidden is an option of mlp, not of --method svr"),
+    (["--method", "fourier", "--tune-iter", "10"], "--tune-iter is an option of mlp, not of --method fourier"),
+])
+def test_a_flag_of_another_method_is_refused(capsys, tmp_path, flags, message):
+    # refused before the dataset is read, instead of being dropped without a word
+    fails(capsys, ["train", "missing.npz", *flags, "-o", str(tmp_path / "a.npz")], message)
+
+
 def test_mirror_of_itself_names_the_pair(capsys, tmp_path):
     config = solo12_variant(tmp_path, 'mirror_of = "base_link:FL_UPPER_LEG"', 'mirror_of = "base_link:FR_UPPER_LEG"')
     fails(capsys, ["sample", config, "--pair", PAIR, "-o", str(tmp_path / "ds.npz")],

@@ -500,25 +500,29 @@ def cmd_init(args) -> int:
     return 0
 
 
+#: train's flags that set an approximator option (the dest is the option's name, ``architecture``
+#: standing for the MLP's ``hidden``); each applies to the methods whose constructor takes it
+_METHOD_OPTIONS = ("hidden", "architecture", "max_iter", "tune_threads", "n_restarts", "max_samples", "n_support",
+                   "C", "epsilon", "gamma", "n_coefficients")
+
+
 def _train_options(args) -> dict:
+    """The approximator options of train's flags; a flag the chosen method does not take is an error
+    that names the methods that do (never silently dropped)."""
+    from hybrid_collision.approximators import REGISTRY
+
     options: dict = {} if args.recipe is None else {"recipe": args.recipe}
-    if args.method == "mlp":
-        if args.architecture:
-            options["architecture"] = args.architecture
-        elif args.hidden:
-            options["hidden"] = args.hidden
-        for key in ("max_iter", *(kw["dest"] for _, kw in _tuning_flags()), "tune_threads", "n_restarts",
-                    "max_samples"):
-            if getattr(args, key) is not None:
-                options[key] = getattr(args, key)
-    elif args.method == "svr":
-        if args.n_support is not None:
-            options["n_support"] = args.n_support
-        for key in ("C", "epsilon", "gamma"):
-            if getattr(args, key) is not None:
-                options[key] = getattr(args, key)
-    elif args.method == "fourier" and args.n_coefficients is not None:
-        options["n_coefficients"] = args.n_coefficients
+    params = {name: set(cls._param_names()) | ({"architecture"} if "hidden" in cls._param_names() else set())
+              for name, cls in REGISTRY.items()}
+    for key in (*_METHOD_OPTIONS, *(kw["dest"] for _, kw in _tuning_flags())):
+        value = getattr(args, key)
+        if value is None:
+            continue
+        if key not in params[args.method]:
+            takers = [m for m in sorted(params) if key in params[m]]
+            raise InputError(f"--{key.replace('_', '-')} is an option of {', '.join(takers)}, not of "
+                             f"--method {args.method}: drop it or choose --method {takers[0]}")
+        options[key] = value
     return options
 
 
