@@ -86,10 +86,15 @@ INIT_SIZES = {1: {"n_random": 2000, "n_surface": 200, "grid": 2000},
               3: {"n_random": 30000, "n_surface": 6000, "grid": 30}}
 PRODUCTION_SIZES = {2: {"n_random": 20000, "n_surface": 4000, "grid": 200},
                     3: {"n_random": 100000, "n_surface": 20000, "grid": 60}}
-HIDDEN = {2: [8], 3: [18]}
-#: Training options init writes by the number of joints: the approximator's defaults (max_iter 3000,
-#: tune_iter 2000) for two joints, shorter for three (most of a 3-D build is its calibration anyway).
-INIT_TRAINING = {2: "", 3: "max_iter = 2000, tune_iter = 1000"}
+#: Hidden widths init writes by the number of joints.
+HIDDEN = {2: [20], 3: [18]}
+#: Training options init writes by the number of joints. Two joints: the notch recipe (Table I's
+#: [4,20,1] row): on Solo12's FL shoulder at init's sizes it loses 0.43 / 0.33 / 0.38 % of the
+#: 200² grid (seeds 0 / 1 / 2) against 0.98 % for a [4,8,1] with the default tuning and 0.70 % for a
+#: [4,20,1] (about 90 s of training on one core instead of 40 s); a [4,8,1] is too small for it
+#: (2.1 %). Three joints: shorter than the defaults (max_iter 3000, tune_iter 2000): most of a 3-D
+#: build is its calibration anyway.
+INIT_TRAINING = {2: 'recipe = "notch"', 3: "max_iter = 2000, tune_iter = 1000"}
 
 
 @dataclass
