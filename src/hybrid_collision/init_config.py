@@ -87,14 +87,17 @@ INIT_SIZES = {1: {"n_random": 2000, "n_surface": 200, "grid": 2000},
 PRODUCTION_SIZES = {2: {"n_random": 20000, "n_surface": 4000, "grid": 200},
                     3: {"n_random": 100000, "n_surface": 20000, "grid": 60}}
 #: Hidden widths init writes by the number of joints.
-HIDDEN = {2: [20], 3: [18]}
-#: Training options init writes by the number of joints. Two joints: the notch recipe (Table I's
-#: [4,20,1] row): on Solo12's FL shoulder at init's sizes it loses 0.43 / 0.33 / 0.38 % of the
-#: 200² grid (seeds 0 / 1 / 2) against 0.98 % for a [4,8,1] with the default tuning and 0.70 % for a
-#: [4,20,1] (about 90 s of training on one core instead of 40 s); a [4,8,1] is too small for it
-#: (2.1 %). Three joints: shorter than the defaults (max_iter 3000, tune_iter 2000): most of a 3-D
-#: build is its calibration anyway.
-INIT_TRAINING = {2: 'recipe = "notch"', 3: "max_iter = 2000, tune_iter = 1000"}
+HIDDEN = {2: [20], 3: [24, 12]}
+#: Training options init writes by the number of joints, measured on Solo12 at init's sizes (grid
+#: lost range, 0 grid false negatives each). Two joints: the notch recipe (Table I's [4,20,1] row):
+#: the FL shoulder loses 0.43 / 0.33 / 0.38 % of its 200² grid (seeds 0 / 1 / 2) against 0.98 % for
+#: a [4,8,1] with the default tuning and 0.70 % for a [4,20,1] (about 90 s of training on one core
+#: instead of 40 s); a [4,8,1] is too small for it (2.1 %). Three joints: the wide-band recipe with
+#: a shorter fit and tuning than the defaults (max_iter 3000, tune_iter 2000; most of a 3-D build is
+#: its calibration anyway): base vs FL lower leg loses 1.53 % of its 30³ grid with [6,24,12,1],
+#: 2.49 % with [6,32,1], 3.12 % with [6,18,1] (3.39 % without the recipe, 3.74 % with notch), for
+#: about the same training time.
+INIT_TRAINING = {2: 'recipe = "notch"', 3: 'recipe = "wide-band", max_iter = 2000, tune_iter = 1000'}
 
 
 @dataclass
@@ -468,8 +471,10 @@ MIRROR_CLEARANCE = 5e-3
 #: all within 3.2 mm of contact; a wrong flip of the same twins in ≥ 14 %, and UR5's pairs of the same
 #: shape but other bodies in 100 %.
 MIRROR_MIN_COLLIDING = 20
-#: A network that also serves mirrored pairs is trained from this many initialisations (the best by
-#: the approximator's lost-range proxy kept): an unlucky one would cost every pair that reuses it.
+#: A 3-joint network that also serves mirrored pairs is trained from this many initialisations (the
+#: best by the approximator's lost-range proxy kept): an unlucky one would cost every pair that
+#: reuses it. A 2-joint one is trained once: the notch recipe's three seeds on Solo12's shoulder
+#: differ by 0.1 point of lost range, and a second start would double its training (0.33 % with 2).
 MIRROR_SOURCE_RESTARTS = 2
 #: Configurations checked at a time; a flip is dropped as soon as it cannot pass.
 _MIRROR_CHUNK = 512
@@ -741,7 +746,7 @@ def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[d
     for pair in joint_pairs:
         k = len(pair["joints"])
         name = f"{'+'.join(pair['bodies_a'])}:{'+'.join(pair['bodies_b'])}"
-        restarts = f", n_restarts = {MIRROR_SOURCE_RESTARTS}" if name in sources and k > 1 else ""
+        restarts = f", n_restarts = {MIRROR_SOURCE_RESTARTS}" if name in sources and k > 2 else ""
         lines += ["", *_comment(pair["reason"]), "[[joint_space_pairs]]",
                   "bodies_a = [" + ", ".join(map(_toml_str, pair["bodies_a"])) + "]",
                   "bodies_b = [" + ", ".join(map(_toml_str, pair["bodies_b"])) + "]",
