@@ -230,11 +230,10 @@ def test_solo12_mirrors_reuse_the_fl_networks_under_the_papers_flips(solo_joint_
     validate_against_robot(config, robot)
     trained = [p.name for p in config.joint_space_pairs if p.mirror_of is None]
     assert trained == ["base_link:FL_UPPER_LEG", "base_link:FL_LOWER_LEG"]
-    # a 3-joint network serving four legs is trained from several initialisations; a 2-joint one
-    # (the notch recipe) once; a mirror trains none
+    # a network serving four legs is trained from several initialisations, a mirror trains none
     for pair in config.joint_space_pairs:
         restarts = pair.approximator.options.get("n_restarts", 1)
-        assert (restarts >= 2) == (pair.mirror_of is None and len(pair.joints) == 3), pair.name
+        assert (restarts >= 2) == (pair.mirror_of is None), pair.name
         assert pair.mirror_of is not None or pair.approximator.options.get("recipe") == (
             "notch" if len(pair.joints) == 2 else "wide-band"), pair.name
     mirrored = config.joint_space_pair("base_link:HR_LOWER_LEG")

@@ -471,10 +471,9 @@ MIRROR_CLEARANCE = 5e-3
 #: all within 3.2 mm of contact; a wrong flip of the same twins in ≥ 14 %, and UR5's pairs of the same
 #: shape but other bodies in 100 %.
 MIRROR_MIN_COLLIDING = 20
-#: A 3-joint network that also serves mirrored pairs is trained from this many initialisations (the
-#: best by the approximator's lost-range proxy kept): an unlucky one would cost every pair that
-#: reuses it. A 2-joint one is trained once: the notch recipe's three seeds on Solo12's shoulder
-#: differ by 0.1 point of lost range, and a second start would double its training (0.33 % with 2).
+#: A network that also serves mirrored pairs is trained from this many initialisations (the best by
+#: the approximator's lost-range proxy kept): an unlucky one would cost every pair that reuses it
+#: (Solo12's FL shoulder with the notch recipe: 0.43 % of its grid lost from one start, 0.33 % from two).
 MIRROR_SOURCE_RESTARTS = 2
 #: Configurations checked at a time; a flip is dropped as soon as it cannot pass.
 _MIRROR_CHUNK = 512
@@ -746,7 +745,7 @@ def _render(robot, name: str, source: dict, out_dir: Path, capsule_pairs: list[d
     for pair in joint_pairs:
         k = len(pair["joints"])
         name = f"{'+'.join(pair['bodies_a'])}:{'+'.join(pair['bodies_b'])}"
-        restarts = f", n_restarts = {MIRROR_SOURCE_RESTARTS}" if name in sources and k > 2 else ""
+        restarts = f", n_restarts = {MIRROR_SOURCE_RESTARTS}" if name in sources and k > 1 else ""
         lines += ["", *_comment(pair["reason"]), "[[joint_space_pairs]]",
                   "bodies_a = [" + ", ".join(map(_toml_str, pair["bodies_a"])) + "]",
                   "bodies_b = [" + ", ".join(map(_toml_str, pair["bodies_b"])) + "]",
