@@ -36,9 +36,8 @@ def solo(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def solo_joint_space(tmp_path_factory):
-    """init with a 5 % threshold: the base vs lower-leg pairs, whose capsules lose about 10 % of the
-    free samples (the default threshold's edge, so either side by the sample), are joint-space pairs
-    for sure, as the mirror tests need."""
+    """init with a 5 % threshold for every joint count: the base vs lower-leg pairs, whose capsules
+    lose 7–13 % of the free samples, are joint-space pairs for sure, as the mirror tests need."""
     path = tmp_path_factory.mktemp("init_js") / "solo12.toml"
     return (init_config("solo12", path, samples=SAMPLES, seed=0, lost_range_threshold=0.05, progress=False),
             load_robot("solo12"))
@@ -454,12 +453,12 @@ def test_bad_capsule_options_are_refused_by_name(kwargs, culprit):
 
 def test_the_split_follows_the_thresholds_by_joint_count(solo):
     """A pair over 1–2 joints is learned once its capsules lose ≥ 3 % of the free samples (its
-    network loses less), over 3 joints ≥ 10 %; mirrored twins follow their pair; the file says so."""
+    network loses less), over 3 joints ≥ 5 %; mirrored twins follow their pair; the file says so."""
     from hybrid_collision.errors import InputError
     from hybrid_collision.init_config import LOST_RANGE_THRESHOLDS
 
     result, _ = solo
-    assert LOST_RANGE_THRESHOLDS == {1: 0.03, 2: 0.03, 3: 0.10}
+    assert LOST_RANGE_THRESHOLDS == {1: 0.03, 2: 0.03, 3: 0.05}
     for pair in result.capsule_pairs:
         k = len(pair["path_joints"])
         if 1 <= k <= 3:
@@ -467,7 +466,7 @@ def test_the_split_follows_the_thresholds_by_joint_count(solo):
     for pair in result.joint_space_pairs:
         limit = 100 * LOST_RANGE_THRESHOLDS[len(pair["joints"])]
         assert pair["capsule_lost_pct"] >= limit or "twins are split alike" in pair["reason"], pair
-    assert "≥ 3 % (1-2 joints), 10 % (3 joints) of the sampled configurations" in " ".join(
+    assert "≥ 3 % (1-2 joints), 5 % (3 joints) of the sampled configurations" in " ".join(
         line.lstrip("# ") for line in result.text.splitlines())
     for bad in (1.5, -0.1, "a lot", True):
         with pytest.raises(InputError, match="lost_range_threshold must be a share in"):

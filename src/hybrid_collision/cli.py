@@ -812,7 +812,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lost-range-threshold", type=float, metavar="SHARE",
                    help="a pair with 1-3 joints between its bodies becomes a joint-space pair when its capsules "
                         "collide in at least this share of the mesh-free samples (default: 0.03 for 1-2 joints, "
-                        "0.10 for 3)")
+                        "0.05 for 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _add_quiet(p)
     _add_scheduler(p, "the exact labelling of the samples (chunks of 256 configurations)")

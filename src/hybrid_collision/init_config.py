@@ -61,9 +61,10 @@ DEFAULT_SAMPLES = 3000
 #: A pair with 1, 2 or 3 joints between its bodies becomes a joint-space pair when its capsules collide
 #: in at least this share of the sampled configurations where its meshes are free: a few times what
 #: its distance loses at init's sizes, so a learned pair is chosen where it saves range (1 joint: the
-#: exact interval distance, < 1 %; 2 joints: 0–2 % of the grid on solo12, panda, go1 and g1; 3 joints
-#: 2–4.4 % at init's sizes; benchmarks/robot_coverage.md).
-LOST_RANGE_THRESHOLDS = {1: 0.03, 2: 0.03, 3: 0.10}
+#: exact interval distance, < 1 %; 2 joints: 0.3–2 % of the grid on solo12, panda, go1 and g1; 3
+#: joints: 1.5–2.4 % on Solo12's base vs lower legs, whose capsules lose 7–13 %, with
+#: :data:`HIDDEN` and :data:`INIT_TRAINING`; benchmarks/robot_coverage.md).
+LOST_RANGE_THRESHOLDS = {1: 0.03, 2: 0.03, 3: 0.05}
 #: Capsules per body ``init`` may fit (``fit_body_capsules``): a pair of bodies with k_A and k_B
 #: capsules is k_A·k_B rows of the model.
 INIT_MAX_CAPSULES = 3
@@ -827,7 +828,7 @@ def _thresholds(value) -> dict[int, float]:
 
 
 def _threshold_text(thresholds: dict[int, float]) -> str:
-    """``"3 % (1-2 joints), 10 % (3 joints)"``, or ``"5 %"`` for one share."""
+    """``"3 % (1-2 joints), 5 % (3 joints)"``, or ``"5 %"`` for one share."""
     groups: dict[float, list[int]] = {}
     for k, share in sorted(thresholds.items()):
         groups.setdefault(share, []).append(k)
