@@ -92,8 +92,8 @@ HIDDEN = {2: [20], 3: [24, 12]}
 #: Training options init writes by the number of joints, measured on Solo12 at init's sizes (grid
 #: lost range, 0 grid false negatives each). Two joints: the notch recipe (Table I's [4,20,1] row):
 #: the FL shoulder loses 0.43 / 0.33 / 0.38 % of its 200² grid (seeds 0 / 1 / 2) against 0.98 % for
-#: a [4,8,1] with the default tuning and 0.70 % for a [4,20,1] (about 90 s of training on one core
-#: instead of 40 s); a [4,8,1] is too small for it (2.1 %). Three joints: the wide-band recipe with
+#: a [4,8,1] with the default tuning and 0.70 % for a [4,20,1], for about 2.5 times the [4,8,1]'s
+#: training time; a [4,8,1] is too small for it (2.1 %). Three joints: the wide-band recipe with
 #: a shorter fit and tuning than the defaults (max_iter 3000, tune_iter 2000; most of a 3-D build is
 #: its calibration anyway): base vs FL lower leg loses 1.53 % of its 30³ grid with [6,24,12,1],
 #: 2.49 % with [6,32,1], 3.12 % with [6,18,1] (3.39 % without the recipe, 3.74 % with notch), for
