@@ -91,9 +91,30 @@ def test_union_covers_every_vertex_and_every_face(robot_name, body, count):
     best = np.argmin(np.stack([[coverage_margin(c, v[None]) for v in vertices[::7]] for c in caps]), axis=0)
     assert all(coverage_margin(caps[k], v[None]) <= 1e-12 for k, v in zip(best, vertices[::7]))
     assert union_volume(caps) < fit_capsule(vertices).volume
-    again = fit_capsules(vertices, count)  # deterministic
+    from hybrid_collision.capsules import fit
+
+    fit._FIT_CACHE.clear()  # a fit from scratch: deterministic
+    again = fit_capsules(vertices, count)
     assert all(np.array_equal(x.a, y.a) and np.array_equal(x.b, y.b) and x.radius == y.radius
                for x, y in zip(caps, again))
+
+
+def test_fits_are_cached_per_cloud_and_parameters_and_cannot_be_edited(panda):
+    from hybrid_collision.capsules import fit
+
+    vertices = panda.body_geometry_vertices("panda_link7")
+    first = fit_body_capsules(vertices, 3, 0.05)
+    with pytest.raises(ValueError, match="read-only"):  # a caller cannot edit the cached capsules
+        first[0].a[:] = 99.0
+    second = fit_body_capsules(vertices, 3, 0.05)
+    fit._FIT_CACHE.clear()
+    fresh = fit_body_capsules(vertices, 3, 0.05)
+    assert len(second) == len(fresh) and all(
+        np.array_equal(x.a, y.a) and np.array_equal(x.b, y.b) and x.radius == y.radius for x, y in zip(second, fresh))
+    # other parameters, or moved vertices, are another fit
+    assert len(fit_body_capsules(vertices, 1, 0.05)) == 1
+    moved = fit_body_capsules([v + [0.01, 0.0, 0.0] for v in vertices], 3, 0.05)
+    assert all(np.allclose(x.a, y.a + [0.01, 0.0, 0.0], atol=1e-3) for x, y in zip(moved, fresh))
 
 
 def test_union_volume_matches_a_grid_count():

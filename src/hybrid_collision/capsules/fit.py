@@ -8,6 +8,7 @@ only sees the hull (a few hundred points), while the final radius is measured on
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
@@ -410,6 +411,27 @@ def _greedy_fits(pieces: list[np.ndarray], max_count: int):
         yield min(options, key=union_volume) if len(options) > 1 else options[0]
 
 
+#: fitted capsules by (the clouds' digest, the fit's parameters): both fits are deterministic and
+#: cost seconds per body with their cut search, and init, build and a user's session refit the same bodies
+_FIT_CACHE: dict[tuple, tuple[Capsule, ...]] = {}
+_FIT_CACHE_SIZE = 512
+
+
+def _cached(pieces: list[np.ndarray], params: tuple, fit) -> list[Capsule]:
+    """``fit()`` for these clouds and parameters, computed once per process (capsules are immutable:
+    their endpoints are read-only arrays, so the cached ones are handed out as they are)."""
+    digest = hashlib.sha256()
+    for piece in pieces:
+        digest.update(np.asarray(piece.shape, dtype=np.int64).tobytes())
+        digest.update(np.ascontiguousarray(piece, dtype=np.float64).tobytes())
+    key = (digest.hexdigest(), *params)
+    if key not in _FIT_CACHE:
+        if len(_FIT_CACHE) >= _FIT_CACHE_SIZE:
+            _FIT_CACHE.pop(next(iter(_FIT_CACHE)))
+        _FIT_CACHE[key] = tuple(fit())
+    return list(_FIT_CACHE[key])
+
+
 def fit_capsules(vertices, count: int) -> list[Capsule]:
     """``count`` capsules whose union covers every vertex of an (N, 3) cloud (link frame, m), or
     of every cloud of a list of them (a body's geometries, :meth:`Robot.body_geometry_vertices`).
@@ -424,10 +446,14 @@ def fit_capsules(vertices, count: int) -> list[Capsule]:
     """
     pieces = _pieces(vertices)
     count = check_capsule_count(count)
-    fits = None
-    for fits in _greedy_fits(pieces, count):
-        pass
-    return fits
+
+    def fit():
+        fits = None
+        for fits in _greedy_fits(pieces, count):
+            pass
+        return fits
+
+    return _cached(pieces, ("count", count), fit)
 
 
 def fit_body_capsules(vertices, max_count: int = 3, min_saving: float = MIN_SAVING) -> list[Capsule]:
@@ -439,13 +465,17 @@ def fit_body_capsules(vertices, max_count: int = 3, min_saving: float = MIN_SAVI
     max_count = check_capsule_count(max_count, "max_count")
     if isinstance(min_saving, bool) or not isinstance(min_saving, (int, float)) or not 0 < min_saving < 1:
         raise InputError(f"min_saving must be a share in (0, 1), got {min_saving!r}")
-    chosen, volume = None, None
-    try:
-        for fits in _greedy_fits(pieces, max_count):
-            new = union_volume(fits)
-            if chosen is not None and new > (1.0 - min_saving) * volume:
-                break
-            chosen, volume = fits, new
-    except InputError:  # no further cut possible: keep what we have
-        pass
-    return chosen
+
+    def fit():
+        chosen, volume = None, None
+        try:
+            for fits in _greedy_fits(pieces, max_count):
+                new = union_volume(fits)
+                if chosen is not None and new > (1.0 - min_saving) * volume:
+                    break
+                chosen, volume = fits, new
+        except InputError:  # no further cut possible: keep what we have
+            pass
+        return chosen
+
+    return _cached(pieces, ("max_count", max_count, float(min_saving)), fit)
