@@ -102,7 +102,8 @@ def test_negative_seed(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("flags, message", [
-    (["--method", "mlp", "--n-support", "47"], "--n-support is an option of svr, not of --method mlp: drop it or choose --method svr"),
+    (["--method", "mlp", "--n-support", "47"],
+     "--n-support is an option of svr, not of --method mlp: drop it or choose --method svr"),
     (["--method", "svr", "--hidden", "8"], "--hidden is an option of mlp, not of --method svr"),
     (["--method", "fourier", "--tune-iter", "10"], "--tune-iter is an option of mlp, not of --method fourier"),
 ])

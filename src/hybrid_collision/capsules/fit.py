@@ -8,7 +8,6 @@ only sees the hull (a few hundred points), while the final radius is measured on
 
 from __future__ import annotations
 
-import hashlib
 import math
 
 import numpy as np
@@ -18,6 +17,7 @@ from scipy.spatial import ConvexHull, QhullError
 from hybrid_collision.capsules.capsule import Capsule
 from hybrid_collision.capsules.segment import point_segment_distance
 from hybrid_collision.errors import InputError
+from hybrid_collision.files import state_digest
 from hybrid_collision.validation import as_finite_array
 
 
@@ -411,20 +411,17 @@ def _greedy_fits(pieces: list[np.ndarray], max_count: int):
         yield min(options, key=union_volume) if len(options) > 1 else options[0]
 
 
-#: fitted capsules by (the clouds' digest, the fit's parameters): both fits are deterministic and
-#: cost seconds per body with their cut search, and init, build and a user's session refit the same bodies
-_FIT_CACHE: dict[tuple, tuple[Capsule, ...]] = {}
+#: fitted capsules by the digest of the clouds and the fit's parameters (files.state_digest): both
+#: fits are deterministic and cost seconds per body with their cut search, and init, build and a
+#: user's session refit the same bodies
+_FIT_CACHE: dict[str, tuple[Capsule, ...]] = {}
 _FIT_CACHE_SIZE = 512
 
 
 def _cached(pieces: list[np.ndarray], params: tuple, fit) -> list[Capsule]:
     """``fit()`` for these clouds and parameters, computed once per process (capsules are immutable:
     their endpoints are read-only arrays, so the cached ones are handed out as they are)."""
-    digest = hashlib.sha256()
-    for piece in pieces:
-        digest.update(np.asarray(piece.shape, dtype=np.int64).tobytes())
-        digest.update(np.ascontiguousarray(piece, dtype=np.float64).tobytes())
-    key = (digest.hexdigest(), *params)
+    key = state_digest({"fit": list(params)}, {f"{i:06d}": piece for i, piece in enumerate(pieces)})
     if key not in _FIT_CACHE:
         if len(_FIT_CACHE) >= _FIT_CACHE_SIZE:
             _FIT_CACHE.pop(next(iter(_FIT_CACHE)))
